@@ -1,0 +1,1 @@
+"""The safety layers of the thesis: kinematic (A), braking (B), risk (C)."""
