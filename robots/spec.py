@@ -99,10 +99,10 @@ class JointLimits:
                     continue
                 if not (math.isfinite(lo) and math.isfinite(hi)):
                     raise ValueError(f"joint {name!r}: {field} limits must be finite, got [{lo}, {hi}]")
-                if not lo < 0.0:
-                    raise ValueError(f"joint {name!r}: {field}_min must be negative, got {lo}")
                 if not hi > 0.0:
                     raise ValueError(f"joint {name!r}: {field}_max must be positive, got {hi}")
+                if not lo < 0.0:
+                    raise ValueError(f"joint {name!r}: {field}_min must be negative, got {lo}")
             if self.torque_max is not None:
                 tau = self.torque_max[i]
                 if not (math.isfinite(tau) and tau > 0.0):
@@ -137,13 +137,17 @@ class JointLimits:
         v_lo, v_hi = split("velocity", velocity)
         a_lo, a_hi = split("acceleration", acceleration)
         j_lo, j_hi = split("jerk", jerk)
-        n = v_hi.shape[0]
         if position is None:
-            p_lo, p_hi = np.full(n, -math.inf), np.full(n, math.inf)
+            p_lo, p_hi = np.full(v_hi.shape, -math.inf), np.full(v_hi.shape, math.inf)
         else:
             if not (isinstance(position, tuple) and len(position) == 2):
                 raise ValueError("position: expected a pair (position_min, position_max)")
-            p_lo, p_hi = _as_array("position_min", position[0], n), _as_array("position_max", position[1], n)
+            p_lo, p_hi = _as_array("position_min", position[0], None), _as_array("position_max", position[1], None)
+        n = len(names) if names is not None else p_lo.shape[0]
+        for label, arr in (("position_min", p_lo), ("position_max", p_hi), ("velocity", v_hi),
+                           ("acceleration", a_hi), ("jerk", j_hi)):
+            if arr.shape[0] != n:
+                raise ValueError(f"{label}: expected {n} values (one per joint), got {arr.shape[0]}")
         names = tuple(names) if names is not None else tuple(f"joint_{i}" for i in range(n))
         if types is None:
             types = tuple("continuous" if (math.isinf(lo) and math.isinf(hi)) else "revolute"
