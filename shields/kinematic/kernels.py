@@ -23,9 +23,9 @@ STATUS_NAN_ACTION = 2  # the action was NaN and was replaced by the braking step
 # Tolerances in normalised units (1 = half the range of a limit), per precision.
 TOLERANCES = {
     # rest: |v|, |a| below this count as standing still; valid: violations below this are rounding;
-    # root: the root finder stops when the violation is within this below zero.
-    "float64": dict(rest=1e-12, valid=1e-9, root=1e-13, iterations=64),
-    "float32": dict(rest=1e-5, valid=2e-5, root=1e-6, iterations=40),
+    # root: the root finder stops when the bracket is narrower than this (x the acceleration range).
+    "float64": dict(rest=1e-12, valid=1e-9, root=1e-13, iterations=60),
+    "float32": dict(rest=1e-5, valid=2e-5, root=1e-6, iterations=30),
 }
 
 
@@ -216,32 +216,37 @@ def kernels_for(scalar):
         if f_ok > scalar(0.0):
             # the braking step itself is not strictly inside: rounding (still safe) or an unsafe state
             return anchor, anchor, wp.max(f_ok, state_violation(p, v, a, lim)) <= VALID
+        # ITP root finding (Oliveira & Takahashi 2020): superlinear where the violation is smooth or piecewise
+        # affine, never slower than bisection where it is flat (a state exactly on a limit).
         x_ok = anchor
         x_bad = cap
         f_bad = f_cap
-        side = int(0)  # +1: last two updates moved x_ok, -1: x_bad (Illinois halving)
-        it = int(0)
-        while it < ITERATIONS:
-            if f_ok >= -ROOT or x_bad - x_ok <= ROOT * (lim.a_max - lim.a_min):
-                break
-            frac = f_ok / (f_ok - f_bad)
-            x = x_ok + (x_bad - x_ok) * frac
-            if it % 4 == 3 or not (x > x_ok and x < x_bad):
-                x = scalar(0.5) * (x_ok + x_bad)  # safeguard: guaranteed progress
+        eps = ROOT * (lim.a_max - lim.a_min)
+        width = x_bad - x_ok
+        n_max = int(wp.ceil(wp.log2(wp.max(width / (scalar(2.0) * eps), scalar(1.0))))) + 1
+        kappa = scalar(0.2) / wp.max(width, eps)
+        j = int(0)
+        while x_bad - x_ok > scalar(2.0) * eps and j < ITERATIONS:
+            width = x_bad - x_ok
+            x_half = scalar(0.5) * (x_ok + x_bad)
+            r = wp.max(eps * wp.pow(scalar(2.0), scalar(n_max - j)) - scalar(0.5) * width, scalar(0.0))
+            delta = kappa * width * width
+            x_f = (x_bad * f_ok - x_ok * f_bad) / (f_ok - f_bad)  # regula falsi
+            sigma = wp.sign(x_half - x_f)
+            x_t = x_half
+            if delta <= wp.abs(x_half - x_f):
+                x_t = x_f + sigma * delta
+            x = x_half - sigma * r
+            if wp.abs(x_t - x_half) <= r:
+                x = x_t
             f = next_state_violation(p, v, a, x, lim, dt)
             if f <= scalar(0.0):
                 x_ok = x
                 f_ok = f
-                if side == 1:
-                    f_bad = f_bad * scalar(0.5)
-                side = 1
             else:
                 x_bad = x
                 f_bad = f
-                if side == -1:
-                    f_ok = f_ok * scalar(0.5)
-                side = -1
-            it += 1
+            j += 1
         return x_ok, anchor, state_violation(p, v, a, lim) <= VALID
 
     @wp.func
