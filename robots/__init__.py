@@ -1,7 +1,13 @@
-"""Robot descriptions and their limits. Imports nothing else of shieldbench."""
+"""Robot descriptions and their limits. Imports nothing else of shieldbench.
+
+`load(name)` gives a `RobotSpec` (URDF, controlled joints and limits, tip points, collision capsules) for one of
+`ROBOT_NAMES`; `joint_limits(name)` reads only the limits.
+"""
 
 from pathlib import Path
 
+from robots.catalog import ROBOT_NAMES, load
+from robots.model import Capsule, RobotSpec
 from robots.spec import JOINT_TYPES, JointLimits
 
 ROBOTS_DIR = Path(__file__).resolve().parent
@@ -16,4 +22,5 @@ def joint_limits(name: str) -> JointLimits:
     return JointLimits.from_toml(path)
 
 
-__all__ = ["JOINT_TYPES", "JointLimits", "joint_limits", "ROBOTS_DIR"]
+__all__ = ["Capsule", "JOINT_TYPES", "JointLimits", "ROBOT_NAMES", "ROBOTS_DIR", "RobotSpec", "joint_limits",
+           "load"]
