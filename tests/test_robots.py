@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import trimesh
 import warp as wp
+from scipy.optimize import minimize_scalar
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
@@ -73,12 +74,16 @@ def tip_positions(name, q_by_joint=None):
     return np.vstack([to_world(frames, link, offset) for link, offset in zip(s.tip_links, s.tip_offsets)])
 
 
-def capsule_gap(frames, a, b, samples=400):
-    """Distance between the surfaces of capsules a and b (negative: they overlap). Sampling segment a can only
-    overestimate the segment distance, so a negative result proves an overlap."""
-    seg_a = to_world(frames, a.link, np.linspace(a.p0, a.p1, samples))
+def capsule_gap(frames, a, b):
+    """Distance between the surfaces of capsules a and b at the given link frames (negative: they overlap)."""
+    a0, a1 = to_world(frames, a.link, [a.p0, a.p1])
     pos, rot = frames[b.link]
-    return float(b.segment_distance((seg_a - pos) @ rot).min()) - a.radius - b.radius
+
+    def distance(s):  # from the point at s on segment a to segment b: convex in s, so the minimum is global
+        return float(b.segment_distance(((a0 + s * (a1 - a0)) - pos) @ rot)[0])
+
+    closest = minimize_scalar(distance, bounds=(0.0, 1.0), method="bounded", options={"xatol": 1e-10})
+    return min(closest.fun, distance(0.0), distance(1.0)) - a.radius - b.radius
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -204,16 +209,22 @@ def test_human_stands_on_the_floor_with_arms_hanging():
     highest = max(to_world(frames, c.link, [c.p0, c.p1])[:, 2].max() + c.radius for c in s.capsules)
     assert lowest == pytest.approx(0.0, abs=1e-6)  # the base frame is on the floor, at the feet
     assert 1.6 < highest < 1.9
-    assert np.allclose(tip_positions("human"), [[0.0, 0.2, 0.77], [0.0, -0.2, 0.77]], atol=1e-6)
+    assert np.allclose(tip_positions("human"), [[0.0, 0.21, 0.77], [0.0, -0.21, 0.77]], atol=1e-6)
     shoulder_gap = np.linalg.norm(frames["left_upper_arm"][0] - frames["right_upper_arm"][0])
-    assert shoulder_gap == pytest.approx(0.4)
+    assert shoulder_gap == pytest.approx(0.42)
+    # The hanging arms touch neither the torso nor the legs.
+    for side in ("left", "right"):
+        for arm in (f"{side}_upper_arm", f"{side}_forearm"):
+            for body in ("legs", "torso"):
+                gap = min(capsule_gap(frames, a, b) for a in s.capsules_of(arm) for b in s.capsules_of(body))
+                assert gap > 0.0, (arm, body)
 
 
 @pytest.mark.parametrize("q, left_tip", [
-    ({"left_shoulder_flexion": math.pi / 2}, [0.65, 0.2, 1.42]),  # flexion raises the arm forward (+x)
-    ({"left_elbow_flexion": math.pi / 2}, [0.35, 0.2, 1.12]),  # elbow flexion brings the forearm forward
-    ({"left_elbow_flexion": math.pi / 2, "left_shoulder_rotation": math.pi / 2}, [0.0, -0.15, 1.12]),  # internal
-    ({"left_shoulder_adduction": -math.pi / 2}, [0.0, 0.85, 1.42]),  # negative adduction = abduction, outwards
+    ({"left_shoulder_flexion": math.pi / 2}, [0.65, 0.21, 1.42]),  # flexion raises the arm forward (+x)
+    ({"left_elbow_flexion": math.pi / 2}, [0.35, 0.21, 1.12]),  # elbow flexion brings the forearm forward
+    ({"left_elbow_flexion": math.pi / 2, "left_shoulder_rotation": math.pi / 2}, [0.0, -0.14, 1.12]),  # internal
+    ({"left_shoulder_adduction": -math.pi / 2}, [0.0, 0.86, 1.42]),  # negative adduction = abduction, outwards
 ])
 def test_human_left_arm_moves_in_the_anatomical_directions(q, left_tip):
     assert np.allclose(tip_positions("human", q)[0], left_tip, atol=1e-5)

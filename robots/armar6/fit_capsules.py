@@ -8,8 +8,9 @@ so enclosing the hull's vertices encloses the whole mesh). One capsule: search t
 (Nelder-Mead, started from each principal axis) for the smallest volume; for each axis the radius is searched
 too, and the end caps follow exactly: the shortest segment whose capsule contains every vertex. Two capsules:
 the hull cut by a plane across a principal axis, each piece (with the points where hull edges cross the plane)
-fitted alone; kept when the pair is clearly smaller than one capsule. Finally the endpoints are rounded to
-0.1 mm and the radius rounded up to 0.1 mm above the largest vertex distance, so every vertex stays inside.
+fitted alone; kept when the pair needs less than TWO_CAPSULE_SHARE of one capsule's volume. Finally the
+endpoints are rounded to 0.1 mm and the radius set to the next 0.1 mm step above the largest vertex distance
+from the rounded segment, so every vertex stays inside.
 """
 
 from __future__ import annotations
@@ -220,7 +221,8 @@ def main(argv=None) -> None:
     write_toml(capsules, args.output, "armar 1.1.0 (armar6.urdf)", notes)
     print(f"wrote {len(capsules)} capsules on {len(notes)} links to {args.output}")
     for tip_link in ("hand_fixed_r0", "hand_fixed_r1"):
-        print(f"{tip_link} tip (far end of the hand along its capsule axis): {hand_tip(tip_link, hulls, capsules, path)}")
+        tip = hand_tip(tip_link, hulls, capsules, path)
+        print(f"{tip_link} tip for robot.toml (far end of the hand along its capsule axis): {tip}")
 
 
 def hand_tip(link: str, hulls: dict[str, np.ndarray], capsules: list[Capsule], urdf_path: Path) -> list[float]:

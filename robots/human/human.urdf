@@ -4,7 +4,7 @@
   4 revolute joints each (shoulder flexion, shoulder adduction, shoulder rotation, elbow flexion).
 
   Base frame (link "legs"): on the floor, midway between the feet; x forward (the way the human faces),
-  y to the human's left, z up. The pelvis is 0.95 m above the floor, the shoulder joints 1.42 m, 0.40 m apart.
+  y to the human's left, z up. The pelvis is 0.95 m above the floor, the shoulder joints 1.42 m, 0.42 m apart.
   Zero angles: standing, arms hanging straight down. Positive angles follow the anatomical names: flexion
   raises the arm (or forearm) forward, adduction moves it towards the body's midline, rotation is internal
   rotation. Upper arm 0.30 m (shoulder to elbow), forearm and hand 0.35 m (elbow to finger tips).
@@ -20,7 +20,8 @@
   0.1 kg each so that every moving body has mass. Inertias: solid cylinders of the segment.
 
   Collision: Newton capsules (<capsule radius height>, along z of the origin, height = segment between the cap
-  centres): legs r 0.08, torso r 0.14, head r 0.10, upper arms r 0.055, forearms r 0.05.
+  centres): legs r 0.065, torso r 0.14, head r 0.10, upper arms r 0.055, forearms r 0.05; at zero angles
+  the hanging arms clear the torso (1.5 cm) and the legs (0.5 cm).
 -->
 <robot name="human">
   <link name="legs">
@@ -30,15 +31,15 @@
       <inertia ixx="1.97795" ixy="0" ixz="0" iyy="1.97795" iyz="0" izz="0.39204"/>
     </inertial>
     <collision>
-      <origin xyz="0 0.1 0.465" rpy="0 0 0"/>
+      <origin xyz="0 0.09 0.465" rpy="0 0 0"/>
       <geometry>
-        <capsule radius="0.08" height="0.77"/>
+        <capsule radius="0.065" height="0.8"/>
       </geometry>
     </collision>
     <collision>
-      <origin xyz="0 -0.1 0.465" rpy="0 0 0"/>
+      <origin xyz="0 -0.09 0.465" rpy="0 0 0"/>
       <geometry>
-        <capsule radius="0.08" height="0.77"/>
+        <capsule radius="0.065" height="0.8"/>
       </geometry>
     </collision>
   </link>
@@ -81,7 +82,7 @@
   <joint name="left_shoulder_flexion" type="revolute">
     <parent link="torso"/>
     <child link="left_shoulder_flexion_link"/>
-    <origin xyz="0 0.2 0.47" rpy="0 0 0"/>
+    <origin xyz="0 0.21 0.47" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
     <limit lower="-1.0472" upper="3.1416" effort="80.0" velocity="1.7104"/>
   </joint>
@@ -149,7 +150,7 @@
   <joint name="right_shoulder_flexion" type="revolute">
     <parent link="torso"/>
     <child link="right_shoulder_flexion_link"/>
-    <origin xyz="0 -0.2 0.47" rpy="0 0 0"/>
+    <origin xyz="0 -0.21 0.47" rpy="0 0 0"/>
     <axis xyz="0 -1 0"/>
     <limit lower="-1.0472" upper="3.1416" effort="80.0" velocity="1.7104"/>
   </joint>
