@@ -14,7 +14,6 @@ import warp as wp
 
 from robots.spec import JointLimits
 from shields.arrays import as_warp, hand_back, warp_scalar
-from shields.kinematic import reference
 from shields.kinematic.kernels import STATUS_NAN_ACTION, STATUS_UNSAFE_STATE, kernels_for
 
 
@@ -46,7 +45,7 @@ class KinematicShield:
         self.scalar = warp_scalar(self.dtype)
         self.strict = bool(strict)
         self._k = kernels_for(self.scalar)
-        self._limits = self._limits_array()
+        self._joints = self._k.joints_array(self.limits, self.dt, self.device)
         self._status = None
         self._pending = False
         self._counts = {"nan_actions": 0, "unsafe_states": 0}
@@ -54,14 +53,6 @@ class KinematicShield:
     @property
     def num_joints(self) -> int:
         return self.limits.num_joints
-
-    def _limits_array(self) -> wp.array:
-        lim = reference.Limits1D.from_joint_limits(self.limits)
-        rows = np.zeros(self.num_joints, dtype=self._k.Limits.numpy_dtype())
-        for name in ("p_min", "p_max", "v_min", "v_max", "a_min", "a_max", "j_min", "j_max"):
-            rows[name] = getattr(lim, name)
-        rows["brake_steps"] = np.minimum(lim.brake_steps(self.dt), 1_000_000).astype(np.int64)
-        return wp.array(rows, dtype=self._k.Limits, device=self.device)
 
     # ------------------------------------------------------------------------------------------------------
     def _inputs(self, **arrays):
@@ -110,7 +101,7 @@ class KinematicShield:
         (q, qd, qdd), kind = self._inputs(q=q, qd=qd, qdd=qdd)
         lo, hi = self._empty(q.shape), self._empty(q.shape)
         status = self._empty(q.shape, wp.int32)
-        wp.launch(self._k.bounds_kernel, dim=q.shape, inputs=[q, qd, qdd, self._limits, self.scalar(self.dt)],
+        wp.launch(self._k.bounds_kernel, dim=q.shape, inputs=[q, qd, qdd, self._joints],
                   outputs=[lo, hi, status], device=self.device)
         self._record(status)
         return hand_back(lo, kind), hand_back(hi, kind)
@@ -121,7 +112,7 @@ class KinematicShield:
         out = self._empty(q.shape)
         status = self._empty(q.shape, wp.int32)
         wp.launch(self._k.map_action_kernel, dim=q.shape,
-                  inputs=[action, q, qd, qdd, self._limits, self.scalar(self.dt)], outputs=[out, status],
+                  inputs=[action, q, qd, qdd, self._joints], outputs=[out, status],
                   device=self.device)
         self._record(status)
         return hand_back(out, kind)
@@ -130,7 +121,7 @@ class KinematicShield:
         """The next acceleration of each joint's braking trajectory (section 4.5.1)."""
         (q, qd, qdd), kind = self._inputs(q=q, qd=qd, qdd=qdd)
         out = self._empty(q.shape)
-        wp.launch(self._k.brake_kernel, dim=q.shape, inputs=[q, qd, qdd, self._limits, self.scalar(self.dt)],
+        wp.launch(self._k.brake_kernel, dim=q.shape, inputs=[q, qd, qdd, self._joints],
                   outputs=[out], device=self.device)
         return hand_back(out, kind)
 
@@ -157,7 +148,7 @@ class KinematicShield:
         """Per joint: the largest normalised limit excess of the state and its braking trajectory (<= 0 safe)."""
         (q, qd, qdd), kind = self._inputs(q=q, qd=qd, qdd=qdd)
         out = self._empty(q.shape)
-        wp.launch(self._k.feasible_kernel, dim=q.shape, inputs=[q, qd, qdd, self._limits, self.scalar(self.dt)],
+        wp.launch(self._k.violation_kernel, dim=q.shape, inputs=[q, qd, qdd, self._joints],
                   outputs=[out], device=self.device)
         return hand_back(out, kind)
 
