@@ -53,6 +53,8 @@ def read_capsules(path: Path) -> tuple[Capsule, ...]:
 
 
 def load(name: str) -> RobotSpec:
+    """The robot `name` (one of ROBOT_NAMES). ValueError for an unknown name, listing the valid ones, or when
+    the robot's data files name joints or links that its URDF lacks."""
     folder = _check_name(name)
     info = _read_toml(folder / "robot.toml")
     path = description_path(name)

@@ -101,7 +101,7 @@ def read_collision_capsules(path: str | Path) -> tuple[Capsule, ...]:
         name = link.get("name")
         for collision in link.findall("collision"):
             tf = origin_matrix(collision, f"collision of {name!r}")
-            for shape in collision.find("geometry"):
+            for shape in collision.findall("geometry/*"):
                 if shape.tag == "capsule":
                     half = 0.5 * float(shape.get("height"))
                 elif shape.tag == "sphere":
