@@ -1,0 +1,116 @@
+"""The `shieldbench` command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import typer
+import warp as wp
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+app = typer.Typer(add_completion=False, no_args_is_help=False, invoke_without_command=True,
+                  help="Benchmark suite for robot safety shields (Newton + Warp).")
+perf_app = typer.Typer(add_completion=False, help="Throughput of the shields' kernels.")
+app.add_typer(perf_app, name="perf")
+console = Console(width=None if Console().is_terminal else 120)
+wp.config.quiet = True  # the CLI prints its own summary of the machine
+
+
+def _ints(text: str) -> list[int]:
+    try:
+        values = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise typer.BadParameter(f"expected comma-separated integers, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise typer.BadParameter(f"expected positive integers, got {text!r}")
+    return values
+
+
+def _dtype(name: str):
+    if name not in ("float32", "float64"):
+        raise typer.BadParameter(f"dtype must be float32 or float64, got {name!r}")
+    return np.dtype(name)
+
+
+def _progress() -> Progress:
+    return Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                    TimeRemainingColumn(), console=console, transient=True)
+
+
+@perf_app.command("kinematic")
+def perf_kinematic(
+    worlds: str = typer.Option("1,64,4096,65536", help="comma-separated world counts (x 7 iiwa joints)"),
+    device: str = typer.Option("cpu", help="Warp device: cpu, cuda, cuda:0, ..."),
+    dt: float = typer.Option(0.1, help="time between decisions in seconds"),
+    dtype: str = typer.Option("float32", help="float32 or float64"),
+    seconds: float = typer.Option(0.5, help="minimum timed seconds per world count"),
+    peer: bool = typer.Option(True, help="measure klimits in the same run (needs the peers extra)"),
+    out: Path = typer.Option(None, help="also write the figures to this JSON file"),
+):
+    """Joint-bounds per second of the kinematic shield, with klimits as the peer."""
+    from benchmark import machine
+    from benchmark.perf import kinematic
+
+    rows, peer_rate = kinematic.run(_ints(worlds), device, dt, _dtype(dtype), seconds, peer)
+    where = machine.describe(device)
+    table = Table(title=f"Kinematic shield bounds, iiwa7, dt {dt} s, {dtype}\n{where}")
+    for col in ("worlds", "joints", "joint-bounds/s", "per call", "x klimits"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(str(r.worlds), str(r.worlds * 7), f"{r.joint_bounds_per_s:.3g}",
+                      f"{r.seconds_per_call * 1e6:.1f} us",
+                      "-" if r.ratio_to_klimits is None else f"{r.ratio_to_klimits:.1f}")
+    console.print(table)
+    console.print("klimits (one thread, one 7-joint call per state): "
+                  + ("not installed (pip install '.[peers]')" if peer_rate is None
+                     else f"{peer_rate:.3g} joint-bounds/s"))
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"machine": where, "dt": dt, "dtype": dtype, "klimits": peer_rate,
+                                   "rows": [r.__dict__ for r in rows]}, indent=2))
+
+
+@app.command("velocity-max")
+def velocity_max(
+    trajectories: int = typer.Option(1000, min=1, help="trajectories per decision frequency"),
+    seconds: float = typer.Option(5.0, min=0.1, help="duration of each trajectory"),
+    rates: str = typer.Option("240,20", help="decision frequencies in Hz"),
+    seed: int = typer.Option(0),
+):
+    """Thesis Table 3.1: velocity maximisation with the kinematic shield (scripted limit-to-limit policy)."""
+    from benchmark import velocity_max as vm
+
+    table = Table(title=f"Velocity maximisation, iiwa7, {trajectories} trajectories of {seconds} s "
+                        "(normalised |v|, |p|; thesis Table 3.1 beside)")
+    for col in ("f_D", "mean |v|", "thesis", "optimal (ruckig)", "thesis optimal", "max |v|", "max |p|",
+                "violations"):
+        table.add_column(col, justify="right")
+    with _progress() as progress:
+        for rate in _ints(rates):
+            task = progress.add_task(f"{rate} Hz", total=int(round(seconds * rate)))
+            res = vm.run(rate, trajectories, seconds, seed,
+                         progress=lambda k, n, task=task: progress.update(task, completed=k))
+            thesis_opt, thesis_map = vm.THESIS.get(rate, (None, None))
+            fmt = lambda x: "-" if x is None else f"{x:.2f}"  # noqa: E731
+            table.add_row(f"{rate} Hz", f"{res.mean_velocity:.3f}", fmt(thesis_map), fmt(res.optimal),
+                          fmt(thesis_opt), f"{res.max_velocity:.9f}", f"{res.max_position:.9f}",
+                          f"{res.violation_rate:.1%}")
+    console.print(table)
+
+
+@app.callback()
+def default_suite(ctx: typer.Context):
+    """Without a command: the default suite (kinematic shield throughput and Table 3.1) on the CPU."""
+    if ctx.invoked_subcommand is not None:
+        return
+    console.rule("shieldbench default suite")
+    perf_kinematic(worlds="1,64,4096", device="cpu", dt=0.1, dtype="float32", seconds=0.5, peer=True, out=None)
+    velocity_max(trajectories=1000, seconds=5.0, rates="240,20", seed=0)
+
+
+if __name__ == "__main__":
+    app()

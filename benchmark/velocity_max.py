@@ -1,0 +1,101 @@
+"""Velocity maximisation (thesis section 3.5.1, Table 3.1) with a scripted policy.
+
+Each joint of the iiwa follows the upper trajectory (action +1) until it rests at p_max, then the lower one
+(action -1) until it rests at p_min, and so on: the behaviour a trained agent converges to with the proposed
+mapping. 1000 trajectories of 5 s from random feasible starts, at 240 Hz and 20 Hz. Figures: the mean of
+|v| / v_max over joints and decision steps, the largest normalised |v| and |p| (in continuous time inside each
+step) and the share of trajectories that violate a position or velocity limit, beside the thesis' values. The
+optimal baseline is the time-optimal rest-to-rest oscillation between the limits (ruckig, if installed).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+import robots
+from shields.kinematic import KinematicShield
+from shields.kinematic import reference as ref
+
+# Table 3.1 of the thesis: (optimal baseline, proposed mapping) mean velocity per decision frequency.
+THESIS = {240: (0.92, 0.91), 20: (0.92, 0.88)}
+
+
+@dataclasses.dataclass
+class Result:
+    frequency: int
+    trajectories: int
+    mean_velocity: float
+    max_velocity: float
+    max_position: float
+    violation_rate: float
+    optimal: float | None
+
+
+def random_feasible_states(shield: KinematicShield, n: int, rng) -> tuple:
+    lim = ref.Limits1D.from_joint_limits(shield.limits)
+    shape = (n, shield.num_joints)
+    p, v, a = (np.zeros(shape) for _ in range(3))
+    todo = np.ones(shape, bool)
+    while todo.any():
+        cand = (rng.uniform(lim.p_min, lim.p_max, shape), rng.uniform(lim.v_min, lim.v_max, shape),
+                rng.uniform(lim.a_min, lim.a_max, shape))
+        ok = todo & ref.is_feasible(*cand, lim, shield.dt)
+        for x, c in zip((p, v, a), cand):
+            x[ok] = c[ok]
+        todo &= ~ok
+    return p, v, a
+
+
+def optimal_mean_velocity(limits) -> float | None:
+    """Mean |v| / v_max of the time-optimal rest-to-rest motion from p_min to p_max (ruckig), over joints."""
+    try:
+        import ruckig
+    except ImportError:
+        return None
+    n = limits.num_joints
+    otg, inp = ruckig.Ruckig(n), ruckig.InputParameter(n)
+    inp.current_position, inp.target_position = list(limits.position_min), list(limits.position_max)
+    inp.current_velocity = inp.current_acceleration = inp.target_velocity = inp.target_acceleration = [0.0] * n
+    inp.max_velocity, inp.min_velocity = list(limits.velocity_max), list(limits.velocity_min)
+    inp.max_acceleration, inp.min_acceleration = list(limits.acceleration_max), list(limits.acceleration_min)
+    inp.max_jerk = list(limits.jerk_max)
+    inp.synchronization = ruckig.Synchronization.No
+    trajectory = ruckig.Trajectory(n)
+    otg.calculate(inp, trajectory)
+    durations = np.asarray(trajectory.independent_min_durations)
+    distance = limits.position_max - limits.position_min
+    return float(np.mean(distance / durations / limits.velocity_max))
+
+
+def run(frequency: int, trajectories: int = 1000, seconds: float = 5.0, seed: int = 0,
+        progress=None) -> Result:
+    dt = 1.0 / frequency
+    shield = KinematicShield(robots.joint_limits("iiwa7"), dt, dtype=np.float64)
+    lim = ref.Limits1D.from_joint_limits(shield.limits)
+    rng = np.random.default_rng(seed)
+    p, v, a = random_feasible_states(shield, trajectories, rng)
+    direction = np.where(rng.uniform(size=p.shape) < 0.5, 1.0, -1.0)
+    steps = int(round(seconds * frequency))
+    tol = 1e-9
+    speed_sum = np.zeros(p.shape)
+    max_v = np.zeros(p.shape)
+    max_p = np.zeros(p.shape)
+    half_p, mid_p = 0.5 * (lim.p_max - lim.p_min), 0.5 * (lim.p_max + lim.p_min)
+    half_v, mid_v = 0.5 * (lim.v_max - lim.v_min), 0.5 * (lim.v_max + lim.v_min)
+    for k in range(steps):
+        at_rest = (np.abs(v) <= tol * lim.v_max) & (np.abs(a) <= tol * lim.a_max)
+        direction = np.where(at_rest & (direction > 0) & (p >= lim.p_max - tol * half_p), -1.0, direction)
+        direction = np.where(at_rest & (direction < 0) & (p <= lim.p_min + tol * half_p), 1.0, direction)
+        a1 = shield.next_acceleration(direction, p, v, a)
+        p_lo, p_hi, v_lo, v_hi = ref.step_extremes(p, v, a, a1, dt)
+        max_p = np.maximum(max_p, np.maximum(p_hi - mid_p, mid_p - p_lo) / half_p)
+        max_v = np.maximum(max_v, np.maximum(v_hi - mid_v, mid_v - v_lo) / half_v)
+        p, v, a = shield.step(p, v, a, a1)
+        speed_sum += np.abs(v) / lim.v_max
+        if progress is not None:
+            progress(k + 1, steps)
+    violated = ((max_p > 1.0 + 1e-6) | (max_v > 1.0 + 1e-6)).any(axis=1)
+    return Result(frequency, trajectories, float(np.mean(speed_sum / steps)), float(max_v.max()),
+                  float(max_p.max()), float(violated.mean()), optimal_mean_velocity(shield.limits))

@@ -1,0 +1,40 @@
+"""The command line runs end to end on tiny settings and prints real figures."""
+
+import re
+
+from typer.testing import CliRunner
+
+from benchmark.cli import app
+
+runner = CliRunner()
+
+
+def test_perf_kinematic_small(tmp_path):
+    out = tmp_path / "perf.json"
+    result = runner.invoke(app, ["perf", "kinematic", "--worlds", "1,8", "--seconds", "0.05", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "joint-bounds/s" in result.output and "klimits" in result.output
+    import json
+
+    data = json.loads(out.read_text())
+    assert [r["worlds"] for r in data["rows"]] == [1, 8]
+    assert all(r["joint_bounds_per_s"] > 0 for r in data["rows"])
+    assert data["klimits"] > 0
+
+
+def test_velocity_max_small():
+    result = runner.invoke(app, ["velocity-max", "--trajectories", "4", "--seconds", "1", "--rates", "20"])
+    assert result.exit_code == 0, result.output
+    row = next(line for line in result.output.splitlines() if "20 Hz" in line)
+    numbers = [float(x) for x in re.findall(r"\d+\.\d+", row)]
+    mean_v = numbers[0]
+    assert 0.3 < mean_v < 1.0
+    assert "0.0%" in row  # no violations
+
+
+def test_bad_options_are_reported():
+    result = runner.invoke(app, ["perf", "kinematic", "--worlds", "0,-3"])
+    assert result.exit_code != 0
+    assert "positive integers" in result.output
+    result = runner.invoke(app, ["perf", "kinematic", "--dtype", "float16"])
+    assert result.exit_code != 0 and "float32 or float64" in result.output
