@@ -1,1 +1,6 @@
-"""shieldbench: scenes."""
+"""Newton scenes of the thesis (robots, static and moving obstacles, pair lists, distances) and environments."""
+
+from scenes.catalog import scene_names as names
+from scenes.scene import Distances, Scene, make
+
+__all__ = ["Distances", "Scene", "make", "names"]

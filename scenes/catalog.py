@@ -1,0 +1,102 @@
+"""The scene definitions of `scenes.toml` as plain data (`SceneSpec`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from pathlib import Path
+
+import numpy as np
+
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+from scenes.kinematics import Placement
+
+SCENES_FILE = Path(__file__).resolve().parent / "scenes.toml"
+MOVING_KINDS = ("space", "ball", "human")
+
+
+@dataclasses.dataclass(frozen=True)
+class Box:
+    name: str
+    center: tuple[float, float, float]
+    half_extents: tuple[float, float, float]
+    yaw: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Floor:
+    """The half-space below z = height."""
+
+    name: str
+    height: float
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotPlacement:
+    robot: str  # a robots.ROBOT_NAMES entry
+    agent: str  # the agent's name, e.g. "iiwa_0"
+    placement: Placement
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneSpec:
+    name: str
+    description: str
+    robots: tuple[RobotPlacement, ...]
+    static: tuple[Box | Floor, ...]
+    static_links: tuple[str, ...] | None  # links checked against static obstacles (None: every link)
+    moving: str | None  # None, "space", "ball" or "human"
+    human: Placement | None
+    thesis: dict
+
+
+def _obstacle(name: str, table: dict) -> Box | Floor:
+    kind = table.get("type")
+    if kind == "box":
+        return Box(name, tuple(table["center"]), tuple(table["half_extents"]), float(table.get("yaw", 0.0)))
+    if kind == "floor":
+        return Floor(name, float(table["height"]))
+    raise ValueError(f"{SCENES_FILE}: obstacle {name!r} has unknown type {kind!r} (box or floor)")
+
+
+@functools.lru_cache(maxsize=None)
+def _read() -> dict:
+    with SCENES_FILE.open("rb") as f:
+        return tomllib.load(f)
+
+
+def scene_names() -> tuple[str, ...]:
+    return tuple(_read()["scene"])
+
+
+def scene_spec(name: str) -> SceneSpec:
+    data = _read()
+    scenes = data["scene"]
+    if name not in scenes:
+        raise ValueError(f"unknown scene {name!r}; valid scenes: {', '.join(scenes)}")
+    s = scenes[name]
+    obstacles = data["obstacle"]
+    for o in s.get("static", []):
+        if o not in obstacles:
+            raise ValueError(f"{SCENES_FILE}: scene {name!r} names an unknown obstacle {o!r}")
+    moving = s.get("moving")
+    if moving is not None and moving not in MOVING_KINDS:
+        raise ValueError(f"{SCENES_FILE}: scene {name!r}: moving must be one of {MOVING_KINDS}, got {moving!r}")
+    robots = tuple(RobotPlacement(r["robot"], r["agent"], Placement(tuple(r["position"]), float(r.get("yaw", 0.0))))
+                   for r in s["robots"])
+    human = s.get("human")
+    return SceneSpec(
+        name=name, description=s["description"], robots=robots,
+        static=tuple(_obstacle(o, obstacles[o]) for o in s.get("static", [])),
+        static_links=tuple(s["static_links"]) if "static_links" in s else None, moving=moving,
+        human=None if human is None else Placement(tuple(human["position"]), float(human.get("yaw", 0.0))),
+        thesis=dict(s.get("thesis", {})))
+
+
+def box_rotation(box: Box) -> np.ndarray:
+    c, s = np.cos(box.yaw), np.sin(box.yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
