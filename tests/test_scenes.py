@@ -1,0 +1,232 @@
+"""Scenes: they build, their FK matches Newton's, their distances match coal, their obstacles behave."""
+
+import coal
+import newton
+import numpy as np
+import pytest
+import warp as wp
+from scipy.spatial.transform import Rotation
+
+import scenes
+from scenes import catalog, collision
+from scenes.kinematics import link_transforms_reference
+
+STATIC_SCENES = ("one_iiwa", "two_iiwas", "three_iiwas", "armar6")
+ALL_SCENES = STATIC_SCENES + ("space", "ball", "human")
+
+
+@pytest.fixture(scope="module")
+def built():
+    return {}
+
+
+def _scene(built, name, worlds=4, seed=0):
+    key = (name, worlds, seed)
+    if key not in built:
+        built[key] = scenes.make(name, num_worlds=worlds, fidelity="kinematic", seed=seed)
+    return built[key]
+
+
+@pytest.mark.parametrize("name", ALL_SCENES)
+@pytest.mark.parametrize("worlds", [1, 4])
+def test_every_scene_builds(built, name, worlds):
+    s = _scene(built, name, worlds)
+    assert s.model.world_count == worlds
+    assert s.model.joint_dof_count == worlds * s.num_joints
+    counts = s.pair_counts()
+    assert counts["self"] + counts["static"] + counts["moving"] > 0
+    if name in ("space", "ball", "human"):
+        assert counts["moving"] > 0
+    print(f"\n{name}: pairs {counts}, thesis {s.spec.thesis}")
+
+
+def test_pair_counts_follow_the_scene():
+    s = scenes.make("armar6", fidelity="kinematic")
+    assert s.pair_counts()["obstacle_link"] == 2  # the two hands vs the floor, as in Table 4.1
+    one = scenes.make("one_iiwa", fidelity="kinematic").pair_counts()
+    two = scenes.make("two_iiwas", fidelity="kinematic").pair_counts()
+    three = scenes.make("three_iiwas", fidelity="kinematic").pair_counts()
+    assert one["link_link"] < two["link_link"] < three["link_link"]  # robots add pairs between them
+    assert one["obstacle_link"] > two["obstacle_link"] / 2  # the monitor and the walls add obstacle pairs
+
+
+@pytest.mark.parametrize("name", ["two_iiwas", "armar6"])
+def test_fk_matches_newton(built, name):
+    s = _scene(built, name, worlds=3)
+    rng = np.random.default_rng(1)
+    low, high = s.position_range()
+    q = rng.uniform(low, high, (3, s.num_joints))
+    state = s.model.state()
+    newton.eval_fk(s.model, wp.array(q.reshape(-1).astype(np.float32), device=s.device),
+                   wp.zeros(s.model.joint_dof_count, dtype=wp.float32, device=s.device), state)
+    body = state.body_q.numpy().reshape(3, -1, 7)
+    ours = link_transforms_reference(s.tree, q)
+    labels = s.model.body_label[: body.shape[1]]
+    # bodies come robot by robot in Newton's world; match each robot's block by link name
+    offset = 0
+    for agent in s.agents:
+        names = [lab.split("/", 1)[1] for lab in labels[offset:offset + len(labels)]]
+        block = [i for i in range(len(labels)) if offset <= i]
+        count = sum(1 for n in s.tree.link_names if n.startswith(agent.name + "/"))
+        for b in range(offset, offset + count):
+            link = s.tree.index(f"{agent.name}/{names[b - offset]}")
+            np.testing.assert_allclose(body[:, b, :3], ours[:, link, :3, 3], atol=2e-5)
+            rot = Rotation.from_quat(body[:, b, 3:]).as_matrix()
+            np.testing.assert_allclose(rot, ours[:, link, :3, :3], atol=2e-5)
+        offset += count
+        del block
+
+
+def _coal_capsule(p0, p1, radius):
+    axis = p1 - p0
+    length = float(np.linalg.norm(axis))
+    tf = coal.Transform3s()
+    if length > 1e-12:
+        z = axis / length
+        rot = Rotation.align_vectors([z], [[0.0, 0.0, 1.0]])[0].as_matrix()
+        tf.setRotation(rot)
+    tf.setTranslation(0.5 * (p0 + p1))
+    return coal.Capsule(float(radius), length), tf
+
+
+def _coal_distance(shape_a, tf_a, shape_b, tf_b):
+    result = coal.DistanceResult()
+    return coal.distance(shape_a, tf_a, shape_b, tf_b, coal.DistanceRequest(), result)
+
+
+@pytest.mark.parametrize("name", ["one_iiwa", "three_iiwas", "armar6", "space"])
+def test_distances_match_coal(built, name):
+    """Every pair of the scene's lists on random poses: the kernel's per-category minimum equals coal's."""
+    s = _scene(built, name, worlds=4)
+    rng = np.random.default_rng(2)
+    low, high = s.position_range()
+    q = rng.uniform(low, high, (4, 5, s.num_joints)).astype(np.float32)
+    d = s.distances(q).numpy()
+    p0, p1 = (x.numpy().astype(np.float64) for x in s.capsule_positions(q))
+    radius = s.capsules.radius
+    moving = s.moving.rigid_capsules_now(5) if s.moving is not None and s.moving.num_rigid else None
+    checked = 0
+    for w in range(4):
+        for k in range(5):
+            best = {c: np.inf for c in collision.CATEGORIES}
+            for (i, j), cat in zip(s.pairs.capsule_capsule, s.pairs.capsule_capsule_category):
+                a = _coal_capsule(p0[w, k, i], p1[w, k, i], radius[i])
+                b = _coal_capsule(p0[w, k, j], p1[w, k, j], radius[j])
+                best[collision.CATEGORIES[cat]] = min(best[collision.CATEGORIES[cat]], _coal_distance(*a, *b))
+            for i, bx in s.pairs.capsule_box:
+                box = s.boxes[bx]
+                tf = coal.Transform3s()
+                tf.setRotation(catalog.box_rotation(box))
+                tf.setTranslation(np.array(box.center))
+                a = _coal_capsule(p0[w, k, i], p1[w, k, i], radius[i])
+                best["static"] = min(best["static"], _coal_distance(*a, coal.Box(*(2 * np.array(box.half_extents))),
+                                                                    tf))
+            for i, f in s.pairs.capsule_floor:
+                a = _coal_capsule(p0[w, k, i], p1[w, k, i], radius[i])
+                plane = coal.Halfspace(np.array([0.0, 0.0, 1.0]), s.floors[f].height)  # solid: z <= height
+                best["static"] = min(best["static"], _coal_distance(*a, plane, coal.Transform3s()))
+            if moving is not None:
+                m0, m1, mr = (x.numpy() for x in moving)
+                for i, m in s.pairs.capsule_moving:
+                    a = _coal_capsule(p0[w, k, i], p1[w, k, i], radius[i])
+                    b = _coal_capsule(m0[w, k, m].astype(float), m1[w, k, m].astype(float), mr[w, k, m])
+                    best["moving"] = min(best["moving"], _coal_distance(*a, *b))
+            for cat in collision.CATEGORIES:
+                if np.isfinite(best[cat]):
+                    ours = d[cat][w, k]
+                    if best[cat] > 0 or ours > 0:  # separated: exact; penetrating: same sign
+                        assert ours == pytest.approx(best[cat], abs=1e-5), (name, cat, w, k)
+                    checked += 1
+    assert checked > 0
+
+
+def test_distance_sees_a_collision(built):
+    """A pose with the arm bent down through the table gives a negative static distance."""
+    s = _scene(built, "one_iiwa", worlds=1)
+    q = np.zeros((1, 7), np.float32)
+    q[0, 1] = 1.6  # shoulder forward, nearly horizontal
+    q[0, 3] = 1.9  # elbow folded down
+    assert s.distances(q).numpy()["static"][0, 0] < 0.0
+
+
+@pytest.mark.parametrize("name", STATIC_SCENES)
+def test_sampled_poses_are_collision_free_with_margins(built, name):
+    s = _scene(built, name, worlds=4)
+    q = s.sample_poses()
+    d = s.distances(q).numpy()
+    assert np.all(d["self"] >= 0.05 - 1e-6) and np.all(d["static"] >= 0.10 - 1e-6)
+    low, high = s.position_range()
+    qn = q.numpy()
+    assert np.all(qn >= low - 1e-6) and np.all(qn <= high + 1e-6)
+    assert len({tuple(np.round(r, 4)) for r in qn}) == 4  # different poses per world
+
+
+def test_moving_obstacles_are_seeded(built):
+    for name in ("space", "ball", "human"):
+        a = scenes.make(name, num_worlds=3, fidelity="kinematic", seed=5)
+        b = scenes.make(name, num_worlds=3, fidelity="kinematic", seed=5)
+        c = scenes.make(name, num_worlds=3, fidelity="kinematic", seed=6)
+        for s in (a, b, c):
+            s.moving.reset()
+            for _ in range(12):
+                s.moving.step(0.1)
+        oa, ob, oc = (s.moving.observation().numpy() for s in (a, b, c))
+        np.testing.assert_array_equal(oa, ob)
+        assert not np.allclose(oa, oc)
+        assert not np.allclose(oa[0], oa[1])  # worlds differ from each other
+
+
+def test_space_orbits_are_periodic_and_known_ahead(built):
+    s = _scene(built, "space", worlds=2)
+    s.moving.reset()
+    p_now, _, _ = (x.numpy() for x in s.moving.rigid_capsules_at([0.0, 5.0, 1.0]))
+    np.testing.assert_allclose(p_now[:, 0], p_now[:, 1], atol=1e-5)  # period 5 s
+    for _ in range(10):
+        s.moving.step(0.1)
+    p_later, _, _ = (x.numpy() for x in s.moving.rigid_capsules_at([0.0]))
+    np.testing.assert_allclose(p_later[:, 0], p_now[:, 2], atol=1e-5)  # the prediction was right
+    centre = np.array([-0.1, 0.0, 0.8])
+    r = np.linalg.norm(p_now[:, 0, 1] - centre, axis=-1)  # the asteroid stays on its ellipse (semi-axes .75, .8)
+    assert np.all((r > 0.74) & (r < 0.81))
+
+
+def test_ball_would_hit_the_aimed_point(built):
+    s = _scene(built, "ball", worlds=8)
+    s.moving.reset()
+    start, velocity, aim, flight = (x.numpy().copy() for x in (s.moving.start, s.moving.velocity, s.moving.aim,
+                                                        s.moving.flight))
+    t = flight[:, None]
+    hit = start + velocity * t - np.array([0.0, 0.0, 0.5 * 9.81]) * t**2
+    np.testing.assert_allclose(hit, aim, atol=1e-4)
+    np.testing.assert_allclose(np.linalg.norm(velocity, axis=1), 6.0, rtol=1e-5)
+    np.testing.assert_allclose(np.linalg.norm(start - np.array([0.0, 0.0, 0.5]), axis=1), 2.5, rtol=1e-5)
+    # a new ball once it has missed
+    for _ in range(int(np.max(flight) / 0.1) + 5):
+        s.moving.step(0.1)
+    assert not np.allclose(s.moving.start.numpy(), start)
+
+
+def test_human_moves_within_its_limits(built):
+    s = _scene(built, "human", worlds=4)
+    s.moving.reset()
+    lim = s.human.robot.limits
+    qs = []
+    for _ in range(40):
+        s.moving.step(0.1)
+        qs.append(s.moving.q.numpy())
+        assert np.all(np.abs(s.moving.qd.numpy()) <= lim.velocity_max + 1e-4)
+    qs = np.array(qs)
+    assert np.all(qs >= lim.position_min - 1e-4) and np.all(qs <= lim.position_max + 1e-4)
+    assert np.ptp(qs, axis=0).max() > 0.5  # it really moves
+
+
+def test_bad_names_and_world_counts():
+    with pytest.raises(ValueError, match="unknown scene 'kitchen'; valid scenes: one_iiwa"):
+        scenes.make("kitchen")
+    with pytest.raises(ValueError, match="num_worlds must be a positive integer"):
+        scenes.make("one_iiwa", num_worlds=0)
+    with pytest.raises(ValueError, match="fidelity must be one of"):
+        scenes.make("one_iiwa", fidelity="fast")
+    s = scenes.make("one_iiwa", fidelity="kinematic")
+    with pytest.raises(ValueError, match=r"q: expected shape \(W, S, 7\)"):
+        s.distances(np.zeros((2, 6), np.float32))
