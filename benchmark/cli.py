@@ -74,6 +74,63 @@ def perf_kinematic(
                                    "rows": [r.__dict__ for r in rows]}, indent=2))
 
 
+@perf_app.command("distance")
+def perf_distance(
+    scene: str = typer.Option("three_iiwas", help="scene name"),
+    worlds: str = typer.Option("1,64,4096", help="comma-separated world counts"),
+    samples: int = typer.Option(30, min=1, help="sample poses per world (a braking rollout checks ~30)"),
+    device: str = typer.Option("cpu", help="Warp device"),
+    seconds: float = typer.Option(0.5, help="minimum timed seconds per measurement"),
+    out: Path = typer.Option(None, help="also write the figures to this JSON file"),
+):
+    """FK and capsule pair-distance evaluations per second, and world-checks per second, for one scene."""
+    from benchmark import machine
+    from benchmark.perf import distance
+
+    _check_scene(scene)
+    rows, counts = distance.run(scene, _ints(worlds), samples, device, seconds)
+    where = machine.describe(device)
+    table = Table(title=f"Distances, {scene} ({counts['self']} self + {counts['static']} static capsule pairs), "
+                        f"S = {samples} samples per world\n{where}")
+    for col in ("worlds", "poses", "FK poses/s", "pair evaluations/s", "world-checks/s"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(str(r.worlds), str(r.worlds * r.samples), f"{r.fk_per_s:.3g}",
+                      f"{r.pair_evaluations_per_s:.3g}", f"{r.world_checks_per_s:.3g}")
+    console.print(table)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"machine": where, "scene": scene, "pairs": counts,
+                                   "rows": [r.__dict__ for r in rows]}, indent=2))
+
+
+def _check_scene(name: str):
+    import scenes
+
+    if name not in scenes.names():
+        raise typer.BadParameter(f"unknown scene {name!r}; valid scenes: {', '.join(scenes.names())}")
+
+
+@app.command("scenes")
+def scene_table():
+    """The scenes with their pair counts beside the thesis' Table 4.1."""
+    import scenes
+
+    table = Table(title="Scenes: checked pairs (capsule pairs; link pairs) beside Table 4.1")
+    for col in ("scene", "DOF", "obstacle-link", "thesis", "link-link", "thesis", "moving pairs", "description"):
+        table.add_column(col)
+    for name in scenes.names():
+        s = scenes.make(name, fidelity="kinematic")
+        c, t = s.pair_counts(), s.spec.thesis
+        table.add_row(name, str(s.num_joints), f"{c['static']}; {c['obstacle_link']}",
+                      str(t.get("obstacle_link_pairs", "-")), f"{c['self']}; {c['link_link']}",
+                      str(t.get("link_link_pairs", "-")), str(c["moving"]), s.spec.description)
+    console.print(table)
+    console.print("Pairs are chosen per scene from 20000 random poses (scenes/collision.py): links less than three "
+                  "joints apart, pairs touching in the home pose, pairs whose distance no joint changes and pairs "
+                  "that never come within 5 cm are left out.")
+
+
 @app.command("velocity-max")
 def velocity_max(
     trajectories: int = typer.Option(1000, min=1, help="trajectories per decision frequency"),

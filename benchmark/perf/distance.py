@@ -1,0 +1,77 @@
+"""`shieldbench perf distance`: forward kinematics and pair distances of a scene, batched over worlds x samples.
+
+Poses are uniform within the joint limits (each world checks S sample poses, as a braking rollout does); the
+self and static pairs are checked (moving obstacles are left out, their pairs cost the same per pair). Three
+figures per world count: FK evaluations (poses placed) per second, capsule pair evaluations per second (pairs
+x poses through the minimum-distance kernel), and world-checks per second (worlds whose S poses are fully
+checked, FK and all pairs, per second).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+import warp as wp
+
+import scenes
+from scenes import collision
+
+
+@dataclasses.dataclass
+class Row:
+    worlds: int
+    samples: int
+    pairs: int
+    fk_per_s: float
+    pair_evaluations_per_s: float
+    world_checks_per_s: float
+
+
+def _seconds(fn, min_seconds: float) -> float:
+    fn()
+    wp.synchronize()
+    reps, start = 0, time.perf_counter()
+    while True:
+        fn()
+        reps += 1
+        wp.synchronize()
+        elapsed = time.perf_counter() - start
+        if elapsed >= min_seconds and reps >= 3:
+            return elapsed / reps
+
+
+def run(scene_name: str, worlds=(1, 64, 4096), samples: int = 30, device: str = "cpu", min_seconds: float = 0.5,
+        seed: int = 0):
+    scene = scenes.make(scene_name, num_worlds=1, device=device, fidelity="kinematic", seed=seed)
+    rng = np.random.default_rng(seed)
+    low, high = scene.position_range()
+    counts = scene.pairs.counts()
+    num_pairs = counts["self"] + counts["static"]  # moving obstacles are left out of this benchmark
+    rows = []
+    for w in worlds:
+        q = wp.array(rng.uniform(low, high, (w, samples, scene.num_joints)).astype(np.float32), device=device)
+        scene.distances(q, include_moving=False)  # allocates the scratch buffers
+        buf = scene._buffers
+        n = w * samples
+        packed, links, p0, p1 = buf["packed"], buf["links"], buf["p0"], buf["p1"]
+        m0 = wp.zeros((n, 1), dtype=wp.vec3, device=device)
+        mr = wp.zeros((n, 1), dtype=wp.float32, device=device)
+        dist = wp.empty((n, 3), dtype=wp.float32, device=device)
+        pair = wp.empty((n, 3), dtype=wp.int32, device=device)
+        geo = scene._geo_static
+
+        def fk():
+            wp.launch(collision.place_capsules_kernel, dim=n, inputs=[scene._tree, scene._geo, packed],
+                      outputs=[links, p0, p1], device=device)
+
+        def pairs():
+            wp.launch(collision.min_distances_kernel, dim=n, inputs=[geo, p0, p1, m0, m0, mr],
+                      outputs=[dist, pair], device=device)
+
+        t_fk = _seconds(fk, min_seconds)
+        t_pairs = _seconds(pairs, min_seconds)
+        t_all = _seconds(lambda: scene.distances(q, include_moving=False), min_seconds)
+        rows.append(Row(w, samples, num_pairs, n / t_fk, n * num_pairs / t_pairs, w / t_all))
+    return rows, scene.pair_counts()
