@@ -36,9 +36,11 @@ KIND_NAMES = {SPHERE: "sphere", CAPSULE: "capsule", BOX: "box", HALFSPACE: "half
 # quotient is replaced by a harmless candidate value; exactness never depends on the guarded quotient.
 TINY_LENGTH = wp.constant(1.0e-20)  # a direction component (m) this small counts as zero
 TINY_SQUARED = wp.constant(1.0e-30)  # a squared length (m^2) this small: the segment is a point
-# Lines closer to parallel than this (sin^2 of their angle) have no reliable line-line closest point in float32;
-# the end-point candidates of segment_segment_closest_points give the exact answer there instead.
-PARALLEL_SIN2 = wp.constant(1.0e-6)
+# Lines closer to parallel than this (sin^2 of their angle) are treated as parallel: the line-line candidate is
+# skipped and the end-point candidates of segment_segment_closest_points are exact. Above it the line-line pair
+# is computed even where float32 makes it noisy: clamped, it is still a real pair of points, and nearly
+# parallel segments crossing in their interiors need it (measured: 1e-6 here costs 1.4e-7 m there, 1e-10 1e-7).
+PARALLEL_SIN2 = wp.constant(1.0e-10)
 # Core gap (m) below which segment-box also evaluates the penetration measure. The gap found by the exterior
 # search is exact up to rounding (~1e-7 m), so a segment that enters the box always lands below this.
 PENETRATION_CHECK_BELOW = wp.constant(1.0e-4)

@@ -96,7 +96,7 @@ def random_pairs(rng, kind_a, kind_b, n):
         centres += b.p1 * rng.uniform(-0.3, 2.0, (n, 1))
     else:
         middle = (b.p0 + b.p1) / 2
-        centres = middle + _unit(rng, n) * (reach + rng.uniform(0.0, 2.5, n))[:, None] * rng.uniform(0, 1, (n, 1))
+        centres = middle + _unit(rng, n) * ((reach + rng.uniform(0.0, 2.5, n)) * rng.uniform(0.3, 1.0, n))[:, None]
     a = (_capsules if kind_a == "capsule" else _spheres)(rng, centres)
     a, b = _float32(a), _float32(b)
     return _float32(_to_near_contact(rng, a, b)), b
@@ -152,24 +152,28 @@ def _rotate(axis, angle, v):
 
 
 def test_nearly_parallel_segments_match_reference():
-    """Angles 1e-7 to 1e-1 rad, where the line-line closest point is ill-conditioned in float32."""
+    """Angles 1e-7 to 1e-1 rad, where the line-line closest point is ill-conditioned in float32, and the lines
+    cross (seen along their common normal) inside both segments, so the minimum is interior: the end points
+    alone would be up to 1e-3 m off. Measured: max error 1e-7 m."""
     rng = np.random.default_rng(11)
     n = 3000
     u = _unit(rng, n)
+    w = _unit(rng, n)  # the common normal, perpendicular to u
+    w -= u * np.einsum("ij,ij->i", w, u)[:, None]
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
     length_p, length_q = rng.uniform(0.05, 0.6, n), rng.uniform(0.05, 0.6, n)
     p0 = rng.uniform(-1.0, 1.0, (n, 3))
     p1 = p0 + length_p[:, None] * u
-    normal = _unit(rng, n)
-    normal = normal - u * np.einsum("ij,ij->i", normal, u)[:, None]
-    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
-    v = _rotate(normal, 10.0 ** rng.uniform(-7, -1, n), u) * rng.choice([-1.0, 1.0], (n, 1))
-    q0 = p0 + rng.uniform(-0.7, 0.7, (n, 1)) * u + rng.uniform(0.04, 0.5, (n, 1)) * np.cross(u, normal)
+    angle = 10.0 ** rng.uniform(-7, -1, n)
+    v = _rotate(w, angle, u) * rng.choice([-1.0, 1.0], (n, 1))
+    crossing = p0 + (rng.uniform(0.0, 1.0, n) * length_p)[:, None] * u + rng.uniform(0.0, 0.5, (n, 1)) * w
+    q0 = crossing - (rng.uniform(0.0, 1.0, n) * length_q)[:, None] * v
     q1 = q0 + length_q[:, None] * v
     a = _float32(Primitives.capsules(p0, p1, 0.02))
     b = _float32(Primitives.capsules(q0, q1, 0.02))
     d_warp, _, _ = dist.pair_distances(a, b, DEVICE)
     d_ref = ref.pair_distances(a, b)
-    assert np.mean(d_ref > 0.0) > 0.9
+    assert np.mean(d_ref > 0.0) > 0.8
     assert np.abs(d_warp - d_ref).max() <= TOL
 
 
