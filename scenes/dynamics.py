@@ -1,0 +1,740 @@
+"""Robot dynamics for the scenes and the braking shield: batched inverse dynamics and setpoint tracking.
+
+- `InverseDynamics`: tau = M(q) qdd + C(q, qd) qd + g(q) of setpoints of shape (W, S, J) (W worlds x S sample
+  times x J joints), one recursive Newton-Euler Warp kernel, one thread per (world, sample). It reads the joint
+  and body arrays of one world of a finalised fixed-base Newton model (every world has the same robots), so it
+  needs no Newton `State` per evaluation and is graph-capturable.
+- `SetpointTracker`: the "dynamic" fidelity. It steps `newton.solvers.SolverMuJoCo` over one decision step split
+  into sub-steps, with a joint-space PD drive plus the inverse-dynamics feedforward of the setpoints, clamped to
+  the effort limits and applied as `control.joint_f`. The applied torques are therefore known exactly; they are
+  reported per sub-step.
+
+Why not Newton's own joint-target PD (`control.joint_target_q/qd` with `joint_target_ke/kd`): tracking the iiwa
+within a millidegree by PD alone takes stiffness ~ tau/e ~ 5e6 N m/rad, which is stable at a 4 ms step only
+because MuJoCo's implicit integrators treat the actuator damping implicitly. The integrator then applies
+f - kd (v' - v) while the actuator force that MuJoCo reports (`qfrc_actuator`) is the explicit f: the two differ
+by kd h qdd (~35 N m per rad/s^2 at those gains), and the effort limit (`actfrcrange`) clamps f, not what is
+applied, so a saturated joint is braked by the implicit damping instead of its torque. With the feedforward the PD
+only has to correct small errors, the gains can be low enough for an explicit drive, and "applied = reported =
+clamped" holds exactly.
+
+Sub-step timing: sub-step k (k = 1..n) runs from t_{k-1} to t_k = k dt / n. Its torque is evaluated at the
+state of t_{k-1}; the positions and velocities reported for it are those at t_k. MuJoCo's Euler step is
+semi-implicit (v_k = v_{k-1} + h qdd, q_k = q_{k-1} + h v_k), so the velocity it carries is the secant velocity of
+the step (about qd_set(t_k - h/2)); the feedforward uses the secant velocity and the central second difference of
+the position setpoints, which makes the setpoint positions an exact solution of the discrete dynamics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import warp as wp
+
+# ------------------------------------------------------------------------------------------------------------
+# Tracking drive: per-joint stiffness kp = I w^2 and damping kd = 2 zeta I w, with I the smallest effective
+# inertia of the joint over reference poses and w = 2 pi bandwidth. At h = 0.1 s / 24 the bandwidth below gives
+# w h = 0.21, well inside the stability region of the explicit drive (w h < 1 for zeta = 1) even where the
+# coupled inertia lets a mode see a few times the joint's own stiffness.
+TRACKING_BANDWIDTH_HZ = 8.0
+TRACKING_DAMPING_RATIO = 1.0
+# Reference poses for the effective inertia: the zero pose and this many random poses within the joint limits.
+GAIN_REFERENCE_POSES = 64
+GAIN_REFERENCE_SEED = 0
+# Position range sampled for joints without position limits (rad or m).
+UNLIMITED_SAMPLE_RANGE = np.pi
+# Newton stores "no limit" as a huge number; anything beyond this counts as unlimited.
+_UNLIMITED = 1.0e9
+
+_REVOLUTE = wp.constant(1)  # newton.JointType.REVOLUTE
+_PRISMATIC = wp.constant(0)  # newton.JointType.PRISMATIC
+_FIXED = 3  # newton.JointType.FIXED
+_SUPPORTED_JOINTS = {0: "prismatic", 1: "revolute", 3: "fixed"}
+
+
+# ------------------------------------------------------------------------------------------------------------
+# One world of the model, as compact arrays (joints in topological order, bodies numbered within the world).
+@dataclasses.dataclass(frozen=True)
+class WorldTemplate:
+    """The joints and bodies of one world of a fixed-base Newton model, numbered within the world."""
+
+    joint_type: np.ndarray  # (NJ,) int32, newton.JointType
+    joint_parent: np.ndarray  # (NJ,) int32, body index within the world, -1 for the world frame
+    joint_child: np.ndarray  # (NJ,) int32
+    joint_X_p: np.ndarray  # (NJ, 7) joint frame in the parent body frame
+    joint_X_c: np.ndarray  # (NJ, 7) joint frame in the child body frame
+    joint_axis: np.ndarray  # (NJ, 3) in the joint frame (zeros for fixed joints)
+    joint_dof: np.ndarray  # (NJ,) int32, DOF within the world, -1 for fixed joints
+    joint_armature: np.ndarray  # (NJ,)
+    joint_damping: np.ndarray  # (NJ,) viscous joint friction, N m s/rad (Model.joint_damping, URDF <dynamics>)
+    body_mass: np.ndarray  # (NB,)
+    body_com: np.ndarray  # (NB, 3) in the body frame
+    body_inertia: np.ndarray  # (NB, 3, 3) about the centre of mass, body frame
+    gravity: np.ndarray  # (3,)
+    dof_names: tuple[str, ...]  # Newton joint labels of the DOFs, in DOF order
+    dof_offset: int  # first DOF of world 0 in the model's DOF arrays
+    num_worlds: int
+    effort_limit: np.ndarray  # (J,)
+    position_lower: np.ndarray  # (J,)
+    position_upper: np.ndarray  # (J,)
+
+    @property
+    def num_dofs(self) -> int:
+        return len(self.dof_names)
+
+    @property
+    def num_bodies(self) -> int:
+        return len(self.body_mass)
+
+
+def world_template(model) -> WorldTemplate:
+    """Extract world 0 (or the only, global, world) of `model`; raise ValueError if it is not supported."""
+    jw = model.joint_world.numpy()
+    if model.world_count > 1:
+        if np.any((jw == -1) & (np.diff(model.joint_qd_start.numpy()) > 0)):
+            raise ValueError("model: joints with DOFs outside the worlds (world -1) are not supported")
+        joints = np.flatnonzero(jw == 0)
+    else:
+        joints = np.arange(model.joint_count)
+    if joints.size == 0:
+        raise ValueError("model: world 0 has no joints")
+    jtype = model.joint_type.numpy()[joints]
+    labels = list(model.joint_label)
+    for j, t in zip(joints, jtype):
+        if int(t) not in _SUPPORTED_JOINTS:
+            raise ValueError(f"joint {labels[j]!r}: type {int(t)} is not supported (only revolute, prismatic and "
+                             "fixed joints; the robot must be fixed-base)")
+    if model.joint_coord_count != model.joint_dof_count:
+        raise ValueError("model: joint coordinates and DOFs differ (only 1-DOF joints are supported)")
+    qd_start = model.joint_qd_start.numpy()
+    parent_g = model.joint_parent.numpy()[joints]
+    child_g = model.joint_child.numpy()[joints]
+    body_offset = int(child_g.min())
+    num_bodies = int(child_g.max()) - body_offset + 1
+    if sorted(child_g.tolist()) != list(range(body_offset, body_offset + num_bodies)):
+        raise ValueError("model: the bodies of world 0 are not numbered contiguously, one joint each")
+    parent = np.where(parent_g < 0, -1, parent_g - body_offset).astype(np.int32)
+    if np.any((parent_g >= 0) & ((parent < 0) | (parent >= num_bodies))):
+        raise ValueError("model: a joint of world 0 has a parent body in another world")
+    child = (child_g - body_offset).astype(np.int32)
+
+    # Topological order: a joint after the joint of its parent body (stable for the usual URDF order).
+    joint_of_body = {int(c): i for i, c in enumerate(child)}
+    depth = np.zeros(len(joints), dtype=np.int64)
+    for i in range(len(joints)):
+        d, b = 0, int(parent[i])
+        while b >= 0:
+            d += 1
+            if d > len(joints):
+                raise ValueError("model: the joints of world 0 do not form a tree")
+            b = int(parent[joint_of_body[b]])
+        depth[i] = d
+    order = np.argsort(depth, kind="stable")
+
+    dofs = qd_start[joints]
+    has_dof = np.diff(qd_start)[joints] > 0
+    dof_offset = int(dofs[has_dof].min()) if has_dof.any() else 0
+    local_dof = np.where(has_dof, dofs - dof_offset, -1).astype(np.int32)
+    num_dofs = int(has_dof.sum())
+    if sorted(local_dof[has_dof].tolist()) != list(range(num_dofs)):
+        raise ValueError("model: the DOFs of world 0 are not contiguous")
+    if model.joint_dof_count != num_dofs * model.world_count:
+        raise ValueError(f"model: {model.joint_dof_count} DOFs is not {model.world_count} worlds x {num_dofs}")
+    dof_joint = np.empty(num_dofs, dtype=np.int64)
+    dof_joint[local_dof[has_dof]] = joints[has_dof]
+    dof_index = dof_offset + np.arange(num_dofs)
+
+    axis = model.joint_axis.numpy()
+    axis_local = np.zeros((len(joints), 3))
+    axis_local[has_dof] = axis[dofs[has_dof]]
+    armature_local = np.zeros(len(joints))
+    armature_local[has_dof] = model.joint_armature.numpy()[dofs[has_dof]]
+    damping_local = np.zeros(len(joints))
+    damping_local[has_dof] = model.joint_damping.numpy()[dofs[has_dof]]
+    bodies = np.arange(body_offset, body_offset + num_bodies)
+    return WorldTemplate(
+        joint_type=jtype[order].astype(np.int32),
+        joint_parent=parent[order],
+        joint_child=child[order],
+        joint_X_p=model.joint_X_p.numpy()[joints][order],
+        joint_X_c=model.joint_X_c.numpy()[joints][order],
+        joint_axis=axis_local[order],
+        joint_dof=local_dof[order],
+        joint_armature=armature_local[order],
+        joint_damping=damping_local[order],
+        body_mass=model.body_mass.numpy()[bodies],
+        body_com=model.body_com.numpy()[bodies],
+        body_inertia=model.body_inertia.numpy()[bodies],
+        gravity=np.asarray(model.gravity.numpy()).reshape(-1, 3)[0].astype(np.float64),
+        dof_names=tuple(labels[j] for j in dof_joint),
+        dof_offset=dof_offset,
+        num_worlds=model.world_count,
+        effort_limit=model.joint_effort_limit.numpy()[dof_index].astype(np.float64),
+        position_lower=model.joint_limit_lower.numpy()[dof_index].astype(np.float64),
+        position_upper=model.joint_limit_upper.numpy()[dof_index].astype(np.float64),
+    )
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Recursive Newton-Euler. Spatial quantities are in world coordinates about the world origin: a body's twist is
+# (w, v) with v the velocity of the body point at the origin, its spatial acceleration (dw, dv) the time
+# derivative of that; gravity enters as an upward acceleration of the world frame.
+@wp.func
+def _joint_motion(jtype: int, axis: wp.vec3, q: float):
+    if jtype == _REVOLUTE:
+        return wp.transform(wp.vec3(0.0), wp.quat_from_axis_angle(axis, q))
+    if jtype == _PRISMATIC:
+        return wp.transform(axis * q, wp.quat_identity())
+    return wp.transform_identity()
+
+
+@wp.func
+def _motion_subspace(jtype: int, X_wj: wp.transform, axis: wp.vec3):
+    """(angular, linear) parts of the joint's unit motion in world coordinates about the world origin."""
+    axis_w = wp.transform_vector(X_wj, axis)
+    if jtype == _REVOLUTE:
+        return axis_w, wp.cross(wp.transform_get_translation(X_wj), axis_w)
+    if jtype == _PRISMATIC:
+        return wp.vec3(0.0), axis_w
+    return wp.vec3(0.0), wp.vec3(0.0)
+
+
+@wp.kernel
+def _rnea_kernel(
+    joint_type: wp.array(dtype=wp.int32),
+    joint_parent: wp.array(dtype=wp.int32),
+    joint_child: wp.array(dtype=wp.int32),
+    joint_X_p: wp.array(dtype=wp.transform),
+    joint_X_c: wp.array(dtype=wp.transform),
+    joint_axis: wp.array(dtype=wp.vec3),
+    joint_dof: wp.array(dtype=wp.int32),
+    joint_armature: wp.array(dtype=wp.float32),
+    joint_damping: wp.array(dtype=wp.float32),
+    body_mass: wp.array(dtype=wp.float32),
+    body_com: wp.array(dtype=wp.vec3),
+    body_inertia: wp.array(dtype=wp.mat33),
+    gravity: wp.vec3,
+    q: wp.array3d(dtype=wp.float32),
+    qd: wp.array3d(dtype=wp.float32),
+    qdd: wp.array3d(dtype=wp.float32),
+    # scratch, one row per (world, sample), one column per body
+    body_X: wp.array2d(dtype=wp.transform),
+    body_w: wp.array2d(dtype=wp.vec3),
+    body_v: wp.array2d(dtype=wp.vec3),
+    body_dw: wp.array2d(dtype=wp.vec3),
+    body_dv: wp.array2d(dtype=wp.vec3),
+    body_f: wp.array2d(dtype=wp.vec3),
+    body_n: wp.array2d(dtype=wp.vec3),
+    # output
+    tau: wp.array3d(dtype=wp.float32),
+):
+    w, s = wp.tid()
+    row = w * q.shape[1] + s
+    num_joints = joint_type.shape[0]
+
+    # Outward pass: body poses, twists and accelerations; each body's own wrench about the origin.
+    for i in range(num_joints):
+        parent = joint_parent[i]
+        child = joint_child[i]
+        jtype = joint_type[i]
+        dof = joint_dof[i]
+        X_wp = wp.transform_identity()
+        w_p = wp.vec3(0.0)
+        v_p = wp.vec3(0.0)
+        dw_p = wp.vec3(0.0)
+        dv_p = -gravity
+        if parent >= 0:
+            X_wp = body_X[row, parent]
+            w_p = body_w[row, parent]
+            v_p = body_v[row, parent]
+            dw_p = body_dw[row, parent]
+            dv_p = body_dv[row, parent]
+        qi = float(0.0)
+        qdi = float(0.0)
+        qddi = float(0.0)
+        if dof >= 0:
+            qi = q[w, s, dof]
+            qdi = qd[w, s, dof]
+            qddi = qdd[w, s, dof]
+        X_wj = X_wp * joint_X_p[i]
+        X_wc = X_wj * _joint_motion(jtype, joint_axis[i], qi) * wp.transform_inverse(joint_X_c[i])
+        s_ang, s_lin = _motion_subspace(jtype, X_wj, joint_axis[i])
+        vj_ang = s_ang * qdi
+        vj_lin = s_lin * qdi
+        w_c = w_p + vj_ang
+        v_c = v_p + vj_lin
+        # A_child = A_parent + S qdd + V_parent x S qd (the axis is fixed in the parent, so dS/dt = V_p x S)
+        dw_c = dw_p + s_ang * qddi + wp.cross(w_p, vj_ang)
+        dv_c = dv_p + s_lin * qddi + wp.cross(w_p, vj_lin) + wp.cross(v_p, vj_ang)
+        body_X[row, child] = X_wc
+        body_w[row, child] = w_c
+        body_v[row, child] = v_c
+        body_dw[row, child] = dw_c
+        body_dv[row, child] = dv_c
+
+        rot = wp.quat_to_matrix(wp.transform_get_rotation(X_wc))
+        inertia_w = rot * body_inertia[child] * wp.transpose(rot)
+        com_w = wp.transform_point(X_wc, body_com[child])
+        v_com = v_c + wp.cross(w_c, com_w)
+        a_com = dv_c + wp.cross(dw_c, com_w) + wp.cross(w_c, v_com)
+        f = body_mass[child] * a_com
+        body_f[row, child] = f
+        body_n[row, child] = inertia_w * dw_c + wp.cross(w_c, inertia_w * w_c) + wp.cross(com_w, f)
+
+    # Inward pass: subtree wrenches, projected on each joint's motion subspace.
+    for k in range(num_joints):
+        i = num_joints - 1 - k
+        parent = joint_parent[i]
+        child = joint_child[i]
+        dof = joint_dof[i]
+        f = body_f[row, child]
+        n = body_n[row, child]
+        if dof >= 0:
+            X_wp = wp.transform_identity()
+            if parent >= 0:
+                X_wp = body_X[row, parent]
+            s_ang, s_lin = _motion_subspace(joint_type[i], X_wp * joint_X_p[i], joint_axis[i])
+            tau[w, s, dof] = (wp.dot(s_ang, n) + wp.dot(s_lin, f) + joint_armature[i] * qdd[w, s, dof]
+                              + joint_damping[i] * qd[w, s, dof])
+        if parent >= 0:
+            body_f[row, parent] = body_f[row, parent] + f
+            body_n[row, parent] = body_n[row, parent] + n
+
+
+# ------------------------------------------------------------------------------------------------------------
+def _is_torch(x) -> bool:
+    return type(x).__module__.startswith("torch")
+
+
+def _as_warp(x, name: str, device, num_joints: int, ndim: int):
+    """`x` as a float32 Warp array on `device` with `ndim` dimensions (one world may be left out) and its kind."""
+    if isinstance(x, wp.array):
+        kind = "warp"
+        if x.dtype != wp.float32:
+            raise ValueError(f"{name}: Warp array of dtype {x.dtype.__name__}, expected float32")
+        if x.device != device:
+            raise ValueError(f"{name}: Warp array on {x.device}, expected {device}")
+        arr = x
+    elif _is_torch(x):
+        import torch
+
+        kind = "torch"
+        arr = wp.from_torch(x.detach().to(device=str(device), dtype=torch.float32).contiguous())
+    else:
+        kind = "numpy"
+        a = np.asarray(x)
+        if not np.issubdtype(a.dtype, np.number):
+            raise ValueError(f"{name}: expected numbers, got an array of {a.dtype}")
+        arr = wp.array(np.ascontiguousarray(a, dtype=np.float32), dtype=wp.float32, device=device)
+    squeezed = arr.ndim == ndim - 1
+    if squeezed:
+        arr = arr.reshape((1, *arr.shape))
+    if arr.ndim != ndim or arr.shape[-1] != num_joints:
+        raise ValueError(f"{name}: expected {ndim} dimensions ending in {num_joints} joints, got {tuple(x.shape)}")
+    return arr, (kind, squeezed)
+
+
+def _hand_back(arr: wp.array, kind):
+    library, squeezed = kind
+    if squeezed:
+        arr = arr.reshape(arr.shape[1:])
+    if library == "warp":
+        return arr
+    if library == "torch":
+        return wp.to_torch(arr)
+    return arr.numpy().copy()  # on the CPU, numpy() would share the (reused) buffer
+
+
+class InverseDynamics:
+    """Batched inverse dynamics of one world of a fixed-base Newton model.
+
+    `torques(q, qd, qdd)` gives tau = M(q) qdd + C(q, qd) qd + g(q) + D qd for arrays of shape (W, S, J) (or
+    (W, J)): any number of worlds W and sample times S; J is the number of DOFs of one world of the model, in
+    Newton's DOF order. M includes `Model.joint_armature` (as Newton's `eval_mass_matrix` and MuJoCo do); D is the
+    viscous joint damping `Model.joint_damping` (the URDF's <dynamics damping>, which SolverMuJoCo simulates; 0.5
+    on ARMAR-6, none on the iiwa), left out with `include_damping=False`, which gives exactly what Newton's
+    `eval_inverse_dynamics_force` computes. Coulomb friction and joint limits are not modelled. All worlds share
+    world 0's parameters (SolverMuJoCo requires identical worlds as well).
+
+    Arrays may be NumPy arrays, torch tensors or Warp float32 arrays; results come back as the same kind.
+    """
+
+    def __init__(self, model, device=None, include_damping: bool = True):
+        self.template = world_template(model)
+        self.include_damping = bool(include_damping)
+        self.device = wp.get_device(device if device is not None else model.device)
+        t, dev = self.template, self.device
+        self._joint = dict(
+            joint_type=wp.array(t.joint_type, dtype=wp.int32, device=dev),
+            joint_parent=wp.array(t.joint_parent, dtype=wp.int32, device=dev),
+            joint_child=wp.array(t.joint_child, dtype=wp.int32, device=dev),
+            joint_X_p=wp.array(t.joint_X_p, dtype=wp.transform, device=dev),
+            joint_X_c=wp.array(t.joint_X_c, dtype=wp.transform, device=dev),
+            joint_axis=wp.array(t.joint_axis, dtype=wp.vec3, device=dev),
+            joint_dof=wp.array(t.joint_dof, dtype=wp.int32, device=dev),
+            joint_armature=wp.array(t.joint_armature, dtype=wp.float32, device=dev),
+            joint_damping=wp.array(t.joint_damping if include_damping else 0.0 * t.joint_damping,
+                                   dtype=wp.float32, device=dev),
+            body_mass=wp.array(t.body_mass, dtype=wp.float32, device=dev),
+            body_com=wp.array(t.body_com, dtype=wp.vec3, device=dev),
+            body_inertia=wp.array(t.body_inertia, dtype=wp.mat33, device=dev),
+        )
+        self._gravity = wp.vec3(*t.gravity)
+        self._scratch = None
+
+    @property
+    def num_joints(self) -> int:
+        return self.template.num_dofs
+
+    def reserve(self, rows: int):
+        """Allocate scratch for `rows` = W x S evaluations (done on demand; call it before a graph capture)."""
+        if self._scratch is not None and self._scratch[0].shape[0] >= rows:
+            return
+        shape = (rows, self.template.num_bodies)
+        self._scratch = [wp.empty(shape, dtype=wp.transform, device=self.device)]
+        self._scratch += [wp.empty(shape, dtype=wp.vec3, device=self.device) for _ in range(6)]
+
+    def launch(self, q: wp.array, qd: wp.array, qdd: wp.array, tau: wp.array):
+        """tau <- ID(q, qd, qdd) for float32 Warp arrays of shape (W, S, J) on this device (no checks, no host
+        work beyond the launch, so it can be captured in a graph once `reserve(W * S)` has run)."""
+        num_worlds, num_samples = q.shape[0], q.shape[1]
+        self.reserve(num_worlds * num_samples)
+        wp.launch(_rnea_kernel, dim=(num_worlds, num_samples),
+                  inputs=[*self._joint.values(), self._gravity, q, qd, qdd, *self._scratch],
+                  outputs=[tau], device=self.device)
+
+    def torques(self, q, qd, qdd):
+        """tau = M(q) qdd + C(q, qd) qd + g(q), shape (W, S, J) (or (W, J) for inputs of that shape)."""
+        J = self.num_joints
+        q, kind = _as_warp(q, "q", self.device, J, 3)
+        qd, _ = _as_warp(qd, "qd", self.device, J, 3)
+        qdd, _ = _as_warp(qdd, "qdd", self.device, J, 3)
+        if not (q.shape == qd.shape == qdd.shape):
+            raise ValueError(f"q, qd, qdd: shapes {q.shape}, {qd.shape}, {qdd.shape} differ")
+        tau = wp.empty(q.shape, dtype=wp.float32, device=self.device)
+        self.launch(q, qd, qdd, tau)
+        return _hand_back(tau, kind)
+
+    def gravity_torques(self, q):
+        """g(q): the torques that hold the robot still at q (qd = qdd = 0)."""
+        zero = np.zeros(np.shape(q), dtype=np.float32)
+        if isinstance(q, wp.array):
+            zero = wp.zeros(q.shape, dtype=wp.float32, device=self.device)
+        return self.torques(q, zero, zero)
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q) for poses q of shape (P, J), as a NumPy array (P, J, J), from J + 1 evaluations per pose
+        (columns M e_i = ID(q, 0, e_i) - g(q)). Meant for set-up work such as choosing gains."""
+        J = self.num_joints
+        q = np.atleast_2d(np.asarray(q.numpy() if isinstance(q, wp.array) else q, dtype=np.float32))
+        P = q.shape[0]
+        qs = np.repeat(q[:, None, :], J + 1, axis=1)
+        qdd = np.zeros_like(qs)
+        qdd[:, :J, :] = np.eye(J, dtype=np.float32)
+        tau = self.torques(qs, np.zeros_like(qs), qdd)
+        return np.swapaxes(tau[:, :J, :] - tau[:, J:, :], 1, 2).reshape(P, J, J)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Setpoint tracking with SolverMuJoCo.
+@wp.kernel
+def _prepare_substeps_kernel(
+    q_set: wp.array3d(dtype=wp.float32),
+    q_prev: wp.array2d(dtype=wp.float32),
+    q_prev2: wp.array2d(dtype=wp.float32),
+    inv_h: float,
+    # outputs: setpoint at the start of each sub-step, the secant velocity into it, the second difference
+    q_start: wp.array3d(dtype=wp.float32),
+    v_start: wp.array3d(dtype=wp.float32),
+    a_start: wp.array3d(dtype=wp.float32),
+):
+    w, k, j = wp.tid()
+    # positions at t_{k-1}, t_k (start of sub-step k + 1 in 0-based k) and t_{k+1}
+    q_b = q_set[w, k, j]
+    q_a = q_prev[w, j]
+    q_z = q_prev2[w, j]
+    if k >= 1:
+        q_a = q_set[w, k - 1, j]
+        q_z = q_prev[w, j]
+    if k >= 2:
+        q_z = q_set[w, k - 2, j]
+    v_a = (q_a - q_z) * inv_h
+    v_b = (q_b - q_a) * inv_h
+    q_start[w, k, j] = q_a
+    v_start[w, k, j] = v_a
+    a_start[w, k, j] = (v_b - v_a) * inv_h
+
+
+@wp.kernel
+def _drive_kernel(
+    k: int,
+    q_start: wp.array3d(dtype=wp.float32),
+    v_start: wp.array3d(dtype=wp.float32),
+    feedforward: wp.array3d(dtype=wp.float32),
+    stiffness: wp.array(dtype=wp.float32),
+    damping: wp.array(dtype=wp.float32),
+    effort_limit: wp.array(dtype=wp.float32),
+    joint_q: wp.array(dtype=wp.float32),
+    joint_qd: wp.array(dtype=wp.float32),
+    dof_offset: int,
+    # outputs
+    joint_f: wp.array(dtype=wp.float32),
+    torque: wp.array3d(dtype=wp.float32),
+):
+    w, j = wp.tid()
+    i = dof_offset + w * q_start.shape[2] + j
+    t = (feedforward[w, k, j] + stiffness[j] * (q_start[w, k, j] - joint_q[i])
+         + damping[j] * (v_start[w, k, j] - joint_qd[i]))
+    t = wp.clamp(t, -effort_limit[j], effort_limit[j])
+    joint_f[i] = t
+    torque[w, k, j] = t
+
+
+@wp.kernel
+def _record_kernel(
+    k: int,
+    joint_q: wp.array(dtype=wp.float32),
+    joint_qd: wp.array(dtype=wp.float32),
+    dof_offset: int,
+    q_out: wp.array3d(dtype=wp.float32),
+    qd_out: wp.array3d(dtype=wp.float32),
+):
+    w, j = wp.tid()
+    i = dof_offset + w * q_out.shape[2] + j
+    q_out[w, k, j] = joint_q[i]
+    qd_out[w, k, j] = joint_qd[i]
+
+
+@wp.kernel
+def _shift_history_kernel(q_set: wp.array3d(dtype=wp.float32), q_prev: wp.array2d(dtype=wp.float32),
+                          q_prev2: wp.array2d(dtype=wp.float32)):
+    w, j = wp.tid()
+    n = q_set.shape[1]
+    if n >= 2:
+        q_prev2[w, j] = q_set[w, n - 2, j]
+    else:
+        q_prev2[w, j] = q_prev[w, j]
+    q_prev[w, j] = q_set[w, n - 1, j]
+
+
+@wp.kernel
+def _reset_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
+                  qdd: wp.array2d(dtype=wp.float32), mask: wp.array(dtype=wp.int32), h: float, dof_offset: int,
+                  joint_q: wp.array(dtype=wp.float32), joint_qd: wp.array(dtype=wp.float32),
+                  q_prev: wp.array2d(dtype=wp.float32), q_prev2: wp.array2d(dtype=wp.float32)):
+    w, j = wp.tid()
+    if mask[w] == 0:
+        return
+    i = dof_offset + w * q.shape[1] + j
+    # The setpoint one sub-step back (Taylor, jerk unknown) and the secant velocity into the current one.
+    back = q[w, j] - h * qd[w, j] + 0.5 * h * h * qdd[w, j]
+    joint_q[i] = q[w, j]
+    joint_qd[i] = (q[w, j] - back) / h
+    q_prev[w, j] = q[w, j]
+    q_prev2[w, j] = back
+
+
+@wp.kernel
+def _copy_floats_kernel(src: wp.array(dtype=wp.float32), dst: wp.array(dtype=wp.float32)):
+    i = wp.tid()
+    dst[i] = src[i]
+
+
+@wp.kernel
+def _copy_bodies_kernel(src_q: wp.array(dtype=wp.transform), src_qd: wp.array(dtype=wp.spatial_vector),
+                        dst_q: wp.array(dtype=wp.transform), dst_qd: wp.array(dtype=wp.spatial_vector)):
+    i = wp.tid()
+    dst_q[i] = src_q[i]
+    dst_qd[i] = src_qd[i]
+
+
+@dataclasses.dataclass
+class TrackingStep:
+    """One decision step of tracking, each of shape (W, n, J): positions and velocities at the end of each
+    sub-step (t_k, k = 1..n) and the torques applied during it (clamped to the effort limits)."""
+
+    q: object
+    qd: object
+    torque: object
+
+
+class SetpointTracker:
+    """The joints of a fixed-base Newton model follow position setpoints under SolverMuJoCo, batched over worlds.
+
+    Args:
+        model: finalised Newton model with W identical worlds (`builder.replicate` or repeated `add_urdf`),
+            revolute/prismatic/fixed joints only, no joint-target gains (`joint_target_ke/kd` zero: the drive is
+            this class's own).
+        dt: decision step in seconds; substeps: MuJoCo steps per decision step (h = dt / substeps).
+        stiffness, damping: per-joint PD gains (J,) in N m/rad and N m s/rad (N/m, N s/m for prismatic joints);
+            by default derived from `bandwidth_hz` and `damping_ratio` (see TRACKING_BANDWIDTH_HZ).
+        effort_limit: per-joint torque limits (J,); default `model.joint_effort_limit` (the URDF's efforts).
+        contacts: let MuJoCo simulate contacts between the shapes (off: the shields and metrics detect
+            collisions by distance checks).
+        use_graph: capture a whole decision step as one Warp graph (CPU and CUDA) after a first eager step.
+
+    `reset(q, qd, qdd)` sets the state and the setpoint history; `step(q_set)` runs one decision step along the
+    position setpoints q_set of shape (W, n, J) at t_k = k dt / n, k = 1..n (e.g. the first output of
+    `KinematicShield.interpolate`). Their velocities and accelerations follow from the positions (finite
+    differences, exact for the piecewise cubic setpoints up to the jerk steps at decision times).
+    """
+
+    def __init__(self, model, *, dt: float = 0.1, substeps: int = 24, stiffness=None, damping=None,
+                 bandwidth_hz: float = TRACKING_BANDWIDTH_HZ, damping_ratio: float = TRACKING_DAMPING_RATIO,
+                 effort_limit=None, contacts: bool = False, use_graph: bool = True):
+        import newton
+
+        if not (isinstance(substeps, (int, np.integer)) and substeps >= 1):
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        self.model = model
+        self.device = wp.get_device(model.device)
+        self.dynamics = InverseDynamics(model)
+        t = self.dynamics.template
+        J, W = t.num_dofs, t.num_worlds
+        if np.any(model.joint_target_ke.numpy() != 0) or np.any(model.joint_target_kd.numpy() != 0):
+            raise ValueError("model: joint_target_ke/kd must be zero (SetpointTracker applies its own drive)")
+        self.num_worlds, self.num_joints, self.substeps = W, J, int(substeps)
+        self.dt = float(dt)
+        self.substep_dt = self.dt / self.substeps
+        self.effort_limit = self._per_joint("effort_limit", t.effort_limit if effort_limit is None else effort_limit)
+        if np.any(self.effort_limit <= 0):
+            raise ValueError(f"effort_limit: must be positive, got {self.effort_limit}")
+        if stiffness is None or damping is None:
+            kp, kd = self.default_gains(bandwidth_hz, damping_ratio)
+            stiffness = kp if stiffness is None else stiffness
+            damping = kd if damping is None else damping
+        self.stiffness = self._per_joint("stiffness", stiffness)
+        self.damping = self._per_joint("damping", damping)
+        if np.any(self.stiffness < 0) or np.any(self.damping < 0):
+            raise ValueError("stiffness, damping: must not be negative")
+
+        # Euler: nothing in the drive depends on velocity implicitly, so the step is plain semi-implicit Euler
+        # and the torque written to joint_f is exactly what acts.
+        self.solver = newton.solvers.SolverMuJoCo(model, disable_contacts=not contacts, integrator="euler")
+        self._states = [model.state(), model.state()]
+        self.control = model.control()
+        if self.control.joint_f is None:
+            self.control.joint_f = wp.zeros(model.joint_dof_count, dtype=wp.float32, device=self.device)
+
+        dev, n = self.device, self.substeps
+        buf3 = lambda: wp.zeros((W, n, J), dtype=wp.float32, device=dev)  # noqa: E731
+        self._q_set, self._q_start, self._v_start, self._a_start, self._feedforward = (buf3() for _ in range(5))
+        self._q_out, self._qd_out, self._torque = buf3(), buf3(), buf3()
+        self._q_prev = wp.zeros((W, J), dtype=wp.float32, device=dev)
+        self._q_prev2 = wp.zeros((W, J), dtype=wp.float32, device=dev)
+        self._gains = [wp.array(x, dtype=wp.float32, device=dev)
+                       for x in (self.stiffness, self.damping, self.effort_limit)]
+        self.dynamics.reserve(W * n)
+        self.use_graph = bool(use_graph)
+        self._graph = None
+        self._eager_steps = 0
+        self.reset(np.zeros((W, J), dtype=np.float32))
+
+    # --------------------------------------------------------------------------------------------------------
+    def _per_joint(self, name, values) -> np.ndarray:
+        arr = np.broadcast_to(np.asarray(values, dtype=np.float64), (self.num_joints,)).copy()
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name}: must be finite, got {arr}")
+        return arr
+
+    def effective_inertia(self, poses: int = GAIN_REFERENCE_POSES, seed: int = GAIN_REFERENCE_SEED) -> np.ndarray:
+        """Per joint, the smallest 1 / (M^-1)_jj over the zero pose and `poses` random poses within the limits:
+        the inertia a joint drives when the other joints are free."""
+        t = self.dynamics.template
+        lo = np.where(t.position_lower > -_UNLIMITED, t.position_lower, -UNLIMITED_SAMPLE_RANGE)
+        hi = np.where(t.position_upper < _UNLIMITED, t.position_upper, UNLIMITED_SAMPLE_RANGE)
+        rng = np.random.default_rng(seed)
+        q = np.vstack([np.clip(np.zeros(self.num_joints), lo, hi), rng.uniform(lo, hi, (poses, self.num_joints))])
+        m = self.dynamics.mass_matrix(q.astype(np.float32)).astype(np.float64)
+        return (1.0 / np.diagonal(np.linalg.inv(m), axis1=1, axis2=2)).min(axis=0)
+
+    def default_gains(self, bandwidth_hz: float = TRACKING_BANDWIDTH_HZ,
+                      damping_ratio: float = TRACKING_DAMPING_RATIO) -> tuple[np.ndarray, np.ndarray]:
+        """(stiffness, damping) = (I w^2, 2 zeta I w) with I = `effective_inertia()` and w = 2 pi bandwidth."""
+        omega = 2.0 * np.pi * float(bandwidth_hz)
+        inertia = self.effective_inertia()
+        return inertia * omega**2, 2.0 * float(damping_ratio) * inertia * omega
+
+    # --------------------------------------------------------------------------------------------------------
+    @property
+    def state(self):
+        """The Newton state of the robots now (after the last step)."""
+        return self._states[0]
+
+    def reset(self, q, qd=None, qdd=None, worlds=None):
+        """Put the robots at q (W, J) with velocity qd and acceleration qdd (default 0), as setpoints and as
+        state. `worlds`: optional boolean mask (W,) of the worlds to reset; the others keep their state."""
+        W, J = self.num_worlds, self.num_joints
+        q, _ = _as_warp(q, "q", self.device, J, 2)
+        zero = np.zeros((W, J), dtype=np.float32)
+        qd, _ = _as_warp(zero if qd is None else qd, "qd", self.device, J, 2)
+        qdd, _ = _as_warp(zero if qdd is None else qdd, "qdd", self.device, J, 2)
+        for name, arr in (("q", q), ("qd", qd), ("qdd", qdd)):
+            if arr.shape != (W, J):
+                raise ValueError(f"{name}: expected shape ({W}, {J}), got {tuple(arr.shape)}")
+        mask = np.ones(W, dtype=np.int32) if worlds is None else np.asarray(worlds, dtype=bool).astype(np.int32)
+        if mask.shape != (W,):
+            raise ValueError(f"worlds: expected a mask of shape ({W},), got {mask.shape}")
+        state = self._states[0]
+        wp.launch(_reset_kernel, dim=(W, J),
+                  inputs=[q, qd, qdd, wp.array(mask, dtype=wp.int32, device=self.device), self.substep_dt,
+                          self.dynamics.template.dof_offset],
+                  outputs=[state.joint_q, state.joint_qd, self._q_prev, self._q_prev2], device=self.device)
+        import newton
+
+        newton.eval_fk(self.model, state.joint_q, state.joint_qd, state)
+
+    def step(self, q_set) -> TrackingStep:
+        """Track the position setpoints q_set (W, n, J) over one decision step; see `TrackingStep`.
+
+        Results come back as the kind of array q_set is; Warp results are the tracker's buffers (valid until
+        the next step)."""
+        W, n, J = self.num_worlds, self.substeps, self.num_joints
+        q_set, kind = _as_warp(q_set, "q_set", self.device, J, 3)
+        if q_set.shape != (W, n, J):
+            raise ValueError(f"q_set: expected shape ({W}, {n}, {J}), got {tuple(q_set.shape)}")
+        wp.launch(_copy_floats_kernel, dim=W * n * J, inputs=[q_set.flatten()], outputs=[self._q_set.flatten()],
+                  device=self.device)
+        if self._graph is not None:
+            wp.capture_launch(self._graph)
+        else:
+            self._decision_step()
+            self._eager_steps += 1
+            if self.use_graph:
+                # The first (eager) step has loaded every module; capture the same launches for later steps.
+                with wp.ScopedCapture(device=self.device) as capture:
+                    self._decision_step()
+                self._graph = capture.graph
+        return TrackingStep(*(_hand_back(a, (kind[0], False)) for a in (self._q_out, self._qd_out, self._torque)))
+
+    def _decision_step(self):
+        W, n, J = self.num_worlds, self.substeps, self.num_joints
+        h, dev, offset = self.substep_dt, self.device, self.dynamics.template.dof_offset
+        wp.launch(_prepare_substeps_kernel, dim=(W, n, J),
+                  inputs=[self._q_set, self._q_prev, self._q_prev2, 1.0 / h],
+                  outputs=[self._q_start, self._v_start, self._a_start], device=dev)
+        self.dynamics.launch(self._q_start, self._v_start, self._a_start, self._feedforward)
+        state_in, state_out = self._states
+        for k in range(n):
+            wp.launch(_drive_kernel, dim=(W, J),
+                      inputs=[k, self._q_start, self._v_start, self._feedforward, *self._gains,
+                              state_in.joint_q, state_in.joint_qd, offset],
+                      outputs=[self.control.joint_f, self._torque], device=dev)
+            self.solver.step(state_in, state_out, self.control, None, h)
+            wp.launch(_record_kernel, dim=(W, J), inputs=[k, state_out.joint_q, state_out.joint_qd, offset],
+                      outputs=[self._q_out, self._qd_out], device=dev)
+            state_in, state_out = state_out, state_in
+        if n % 2 == 1:
+            # The last sub-step wrote the second state; keep "the state now" in the first.
+            src, dst = self._states[1], self._states[0]
+            wp.launch(_copy_floats_kernel, dim=src.joint_q.shape[0], inputs=[src.joint_q], outputs=[dst.joint_q],
+                      device=dev)
+            wp.launch(_copy_floats_kernel, dim=src.joint_qd.shape[0], inputs=[src.joint_qd],
+                      outputs=[dst.joint_qd], device=dev)
+            wp.launch(_copy_bodies_kernel, dim=src.body_q.shape[0], inputs=[src.body_q, src.body_qd],
+                      outputs=[dst.body_q, dst.body_qd], device=dev)
+        wp.launch(_shift_history_kernel, dim=(W, J), inputs=[self._q_set], outputs=[self._q_prev, self._q_prev2],
+                  device=dev)
