@@ -111,6 +111,24 @@ def _check_scene(name: str):
         raise typer.BadParameter(f"unknown scene {name!r}; valid scenes: {', '.join(scenes.names())}")
 
 
+@app.command("render")
+def render(
+    scene: str = typer.Option(..., help="scene name"),
+    out: Path = typer.Option(..., help="PNG file to write"),
+    poses: int = typer.Option(3, min=1, help="collision-free sample poses to draw"),
+    seed: int = typer.Option(0),
+):
+    """Draw a scene: all links and obstacles, with a few sample poses."""
+    import scenes
+    from scenes import render as draw
+
+    _check_scene(scene)
+    s = scenes.make(scene, fidelity="kinematic", seed=seed)
+    if s.moving is not None:
+        s.moving.reset()
+    console.print(f"wrote {draw.render_png(s, out, poses=poses, seed=seed)}")
+
+
 @app.command("scenes")
 def scene_table():
     """The scenes with their pair counts beside the thesis' Table 4.1."""
