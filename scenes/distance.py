@@ -184,9 +184,8 @@ def _nearest_surface_point_local(x: wp.vec3, h: wp.vec3):
 
 
 @wp.func
-def _exterior_slope(a: wp.vec3, d: wp.vec3, h: wp.vec3, t: float):
-    """Half the derivative in t of the squared distance of a + t d to the box."""
-    x = a + t * d
+def _exterior_slope(x: wp.vec3, d: wp.vec3, h: wp.vec3):
+    """Half the derivative in t of the squared distance to the box of the line x + t d, at x."""
     return wp.dot(d, x - _clamp_to_box(x, h))
 
 
@@ -201,19 +200,20 @@ def _box_sdf_max(a: wp.vec3, d: wp.vec3, h: wp.vec3, t: float):
 def _deepest_point_local(a: wp.vec3, d: wp.vec3, h: wp.vec3):
     """(min over t in [0, 1] of max_i(|x_i(t)| - h_i), its t) for x(t) = a + t d.
 
-    The function is the upper envelope of six lines, +-x_i(t) - h_i. Its minimum is at t = 0, t = 1, or where
-    a falling line meets a rising (or flat) one. Per axis, call "rising" the line with slope |d_i| (for a flat
-    axis, the larger of the two, |a_i| - h_i; the other one is never uniquely on top) and "falling" the other:
-    the 3 x 3 crossings of rising and falling lines, plus both ends, contain the minimiser.
+    The function is the upper envelope of six lines, +-x_i(t) - h_i. Per axis, call "rising" the line with
+    slope +|d_i| and "falling" the one with -|d_i|. The minimum is at t = 0, t = 1, or where a strictly falling
+    line meets a strictly rising one, or on a flat stretch (a line of an axis with d_i = 0 on top); such a
+    stretch ends at t = 0 or 1, or where a strictly falling line meets it on the left and a strictly rising one
+    on the right, so whichever class the flat line is in, one of its ends is a rising-falling crossing. Hence
+    the 3 x 3 crossings, clamped to [0, 1], contain a minimiser: the ends need no candidates of their own, as
+    where the envelope still falls at t = 1 the falling line's own V vertex lies at t >= 1 (likewise at 0).
+    t = 0 is the start value, the answer for a segment of length 0.
     """
-    s = wp.vec3(0.0)
+    s = wp.vec3(0.0)  # s_i x_i(t) is axis i's rising line (+ h_i)
     for i in range(3):
-        s[i] = wp.where(d[i] > 0.0, 1.0, wp.where(d[i] < 0.0, -1.0, wp.where(a[i] >= 0.0, 1.0, -1.0)))
+        s[i] = wp.where(d[i] >= 0.0, 1.0, -1.0)
     best = _box_sdf_max(a, d, h, 0.0)
     best_t = float(0.0)
-    end = _box_sdf_max(a, d, h, 1.0)
-    best_t = wp.where(end < best, 1.0, best_t)
-    best = wp.min(end, best)
     for i in range(3):  # rising line of axis i
         for j in range(3):  # falling line of axis j
             den = wp.abs(d[i]) + wp.abs(d[j])
@@ -236,18 +236,27 @@ def _segment_box_local(a: wp.vec3, d: wp.vec3, h: wp.vec3):
     minimiser between two neighbouring candidates, where f' is linear: one interpolation finds the exact root.
     No sorting, fixed work. If the gap found is (near) zero the segment may enter the box, and the penetration
     measure decides.
+
+    Rounding: at the breakpoint of face i the sign of f' decides the bracket, and f' is often tiny there (a
+    segment nearly parallel to a face, leaving the box's slab in i). a + t d in float32 misses the face by
+    ~1e-7 m, which can flip the sign through axis i's own term, which is exactly 0 at the face. So x_i is set
+    on the face. Every candidate is a point of the segment, so the distance is taken at the root and at both
+    ends of the bracket: any remaining rounding can only lose a better candidate, never report a too small gap.
     """
     t_lo = float(0.0)
-    g_lo = _exterior_slope(a, d, h, 0.0)
+    g_lo = _exterior_slope(a, d, h)
     t_hi = float(1.0)
-    g_hi = _exterior_slope(a, d, h, 1.0)
+    g_hi = _exterior_slope(a + d, d, h)
     for i in range(3):
         moves = wp.abs(d[i]) > TINY_LENGTH
         inv_d = 1.0 / wp.where(moves, d[i], 1.0)
         for k in range(2):
             face = float(2 * k - 1) * h[i]
-            t = wp.where(moves, wp.clamp((face - a[i]) * inv_d, 0.0, 1.0), 0.0)
-            g = _exterior_slope(a, d, h, t)
+            t_face = (face - a[i]) * inv_d
+            t = wp.where(moves, wp.clamp(t_face, 0.0, 1.0), 0.0)
+            x = a + t * d
+            x[i] = wp.where(moves and t == t_face, face, x[i])  # unless clamped to an end
+            g = _exterior_slope(x, d, h)
             lower = g <= 0.0 and t > t_lo  # f' <= 0: the minimiser is at or right of t
             upper = g > 0.0 and t < t_hi  # f' > 0: the minimiser is left of t
             t_lo = wp.where(lower, t, t_lo)
@@ -260,6 +269,15 @@ def _segment_box_local(a: wp.vec3, d: wp.vec3, h: wp.vec3):
     x = a + t_best * d
     c = _clamp_to_box(x, h)
     dist = wp.length(x - c)
+    for k in range(2):  # the ends of the bracket
+        t_end = wp.where(k == 0, t_lo, t_hi)
+        x_end = a + t_end * d
+        c_end = _clamp_to_box(x_end, h)
+        d_end = wp.length(x_end - c_end)
+        closer = d_end < dist
+        dist = wp.where(closer, d_end, dist)
+        t_best = wp.where(closer, t_end, t_best)
+        c = wp.where(closer, c_end, c)
     # Rarely taken (only near contact), so cheap on a GPU too.
     if dist < PENETRATION_CHECK_BELOW:
         depth, t_deep = _deepest_point_local(a, d, h)

@@ -185,7 +185,9 @@ def test_segments_nearly_parallel_to_box_faces_match_reference():
     axis = rng.integers(0, 3, n)
     along = rotation[np.arange(n), :, (axis + 1) % 3]  # a box axis parallel to the face of `axis`
     tilt = rotation[np.arange(n), :, axis]
-    d = along + tilt * (10.0 ** rng.uniform(-7, -1, n) * rng.choice([-1.0, 1.0], n))[:, None]
+    slope = 10.0 ** rng.uniform(-7, -1, n) * rng.choice([-1.0, 1.0], n)
+    slope[rng.random(n) < 0.3] = 0.0  # exactly parallel (in axis-aligned boxes: zero components)
+    d = along + tilt * slope[:, None]
     height = b.half_extents[np.arange(n), axis] + rng.uniform(-0.05, 0.2, n)
     start = b.p0 + tilt * height[:, None] + (rotation @ rng.uniform(-0.3, 0.3, (n, 3, 1)))[..., 0]
     a = _float32(Primitives.capsules(start, start + rng.uniform(0.0, 0.6, (n, 1)) * d, 0.02))
@@ -194,6 +196,39 @@ def test_segments_nearly_parallel_to_box_faces_match_reference():
     cover = _coverage(d_ref)
     assert cover["separated"] > 0.3 and cover["penetrating"] > 0.1, cover
     assert np.abs(d_warp - d_ref).max() <= TOL
+
+
+def test_segments_with_ends_on_box_faces_edges_and_corners_match_reference():
+    """End points on a lattice of the box's planes (+-2h, +-h, +-h/2, 0), or a hair off them: segments in
+    faces, along edges, through corners, nearly parallel to faces at tiny gaps. Found a 1.2e-4 m error in an earlier
+    version (rounding flipped the sign of the slope at a breakpoint). Measured now: 3.6e-7 m."""
+    rng = np.random.default_rng(13)
+    n = 30000
+    h = np.round(rng.uniform(0.01, 0.8, (n, 3)), 2)
+    levels = np.array([-2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0])
+
+    def ends():
+        p = levels[rng.integers(0, len(levels), (n, 3))] * h
+        u = rng.random((n, 3))
+        p[u < 0.3] *= 1.0 + rng.uniform(-3e-3, 3e-3, (u < 0.3).sum())  # a hair off the plane
+        p[u > 0.8] = rng.uniform(-1.5, 1.5, (u > 0.8).sum())
+        return p
+
+    p0, p1 = ends(), ends()
+    point = rng.random(n) < 0.05
+    p1[point] = p0[point]
+    boxes = _float32(_boxes(rng, n))
+    rotated = rng.random(n) < 0.5
+    quat = np.where(rotated[:, None], boxes.quat, [0.0, 0.0, 0.0, 1.0])
+    rotation = ref.quat_to_matrix(quat)
+    b = _float32(Primitives.boxes(boxes.p0, quat, h))
+    a = _float32(Primitives.capsules(np.einsum("nij,nj->ni", rotation, p0) + b.p0,
+                                     np.einsum("nij,nj->ni", rotation, p1) + b.p0, 0.0))
+    d_warp, _, _ = dist.pair_distances(a, b, DEVICE)
+    d_ref = ref.pair_distances(a, b)
+    assert np.mean(d_ref < -TOL) > 0.2 and np.mean(np.abs(d_ref) < 1e-6) > 0.05
+    assert np.abs(d_warp - d_ref).max() <= TOL
+    np.testing.assert_array_equal(d_warp[d_ref < -TOL] < 0.0, True)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -374,10 +409,11 @@ def test_closest_points_lie_on_the_cores_and_give_the_distance():
     assert np.abs(np.einsum("ij,ij->i", pb[plane] - b.p0[plane], b.p1[plane])).max() <= TOL
     outside = core > 0.0  # the points realise the distance
     assert np.abs(np.linalg.norm(pa - pb, axis=1)[outside] - core[outside]).max() <= TOL
-    deep = box & (core < -1e-3)  # penetrating a box: pa is the segment's deepest point
-    assert deep.sum() > 50
+    deep = box & (core < -1e-3)  # penetrating a box: pa is the segment's deepest point, pb the surface point
+    assert deep.sum() > 50  # nearest to it
     depth = ref.point_box_distance(pa[deep], b.p0[deep], b.quat[deep], b.half_extents[deep])
     assert np.abs(depth - core[deep]).max() <= TOL
+    assert np.abs(np.linalg.norm(pa - pb, axis=1)[deep] + core[deep]).max() <= TOL
 
 
 @wp.kernel
