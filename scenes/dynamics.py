@@ -308,7 +308,8 @@ def _is_torch(x) -> bool:
 
 
 def _as_warp(x, name: str, device, num_joints: int, ndim: int):
-    """`x` as a float32 Warp array on `device` with `ndim` dimensions (one world may be left out) and its kind."""
+    """`x` as a float32 Warp array on `device` with `ndim` dimensions (leading ones may be left out: they are
+    taken as 1) and how to hand results back (library, original shape)."""
     if isinstance(x, wp.array):
         kind = "warp"
         if x.dtype != wp.float32:
@@ -327,18 +328,17 @@ def _as_warp(x, name: str, device, num_joints: int, ndim: int):
         if not np.issubdtype(a.dtype, np.number):
             raise ValueError(f"{name}: expected numbers, got an array of {a.dtype}")
         arr = wp.array(np.ascontiguousarray(a, dtype=np.float32), dtype=wp.float32, device=device)
-    squeezed = arr.ndim == ndim - 1
-    if squeezed:
-        arr = arr.reshape((1, *arr.shape))
-    if arr.ndim != ndim or arr.shape[-1] != num_joints:
-        raise ValueError(f"{name}: expected {ndim} dimensions ending in {num_joints} joints, got {tuple(x.shape)}")
-    return arr, (kind, squeezed)
+    shape = tuple(arr.shape)
+    if not 1 <= arr.ndim <= ndim or shape[-1] != num_joints:
+        raise ValueError(f"{name}: expected up to {ndim} dimensions ending in {num_joints} joints, got {shape}")
+    arr = arr.reshape((1,) * (ndim - arr.ndim) + shape)
+    return arr, (kind, shape)
 
 
 def _hand_back(arr: wp.array, kind):
-    library, squeezed = kind
-    if squeezed:
-        arr = arr.reshape(arr.shape[1:])
+    library, shape = kind
+    if shape is not None:
+        arr = arr.reshape(shape)
     if library == "warp":
         return arr
     if library == "torch":
@@ -350,7 +350,7 @@ class InverseDynamics:
     """Batched inverse dynamics of one world of a fixed-base Newton model.
 
     `torques(q, qd, qdd)` gives tau = M(q) qdd + C(q, qd) qd + g(q) + D qd for arrays of shape (W, S, J) (or
-    (W, J)): any number of worlds W and sample times S; J is the number of DOFs of one world of the model, in
+    (W, J) or (J,)): any number of worlds W and sample times S; J is the number of DOFs of one world of the model, in
     Newton's DOF order. M includes `Model.joint_armature` (as Newton's `eval_mass_matrix` and MuJoCo do); D is the
     viscous joint damping `Model.joint_damping` (the URDF's <dynamics damping>, which SolverMuJoCo simulates; 0.5
     on ARMAR-6, none on the iiwa), left out with `include_damping=False`, which gives exactly what Newton's
@@ -405,7 +405,7 @@ class InverseDynamics:
                   outputs=[tau], device=self.device)
 
     def torques(self, q, qd, qdd):
-        """tau = M(q) qdd + C(q, qd) qd + g(q), shape (W, S, J) (or (W, J) for inputs of that shape)."""
+        """tau = M(q) qdd + C(q, qd) qd + g(q) + D qd, of the shape of q: (W, S, J), (W, J) or (J,)."""
         J = self.num_joints
         q, kind = _as_warp(q, "q", self.device, J, 3)
         qd, _ = _as_warp(qd, "qd", self.device, J, 3)
@@ -438,43 +438,59 @@ class InverseDynamics:
 
 # ------------------------------------------------------------------------------------------------------------
 # Setpoint tracking with SolverMuJoCo.
+# Sub-step k runs from t_{k-1} ("a") to t_k ("b"). Within a decision step the setpoints are one cubic, so with
+# j = (qdd_b - qdd_a) / h the secant velocity into t_{k-1} and the central second difference at t_{k-1} follow from
+# the setpoint derivatives without cancellation: V_a = qd_a - h/2 qdd_a + h^2/6 j_in and A = qdd_a + h/6 (j - j_in),
+# with j_in the jerk of the sub-step before (that of the previous decision step for k = 1, kept in the history).
 @wp.kernel
 def _prepare_substeps_kernel(
     q_set: wp.array3d(dtype=wp.float32),
-    q_prev: wp.array2d(dtype=wp.float32),
-    q_prev2: wp.array2d(dtype=wp.float32),
+    qd_set: wp.array3d(dtype=wp.float32),
+    qdd_set: wp.array3d(dtype=wp.float32),
+    hist_q: wp.array2d(dtype=wp.float32),
+    hist_qd: wp.array2d(dtype=wp.float32),
+    hist_qdd: wp.array2d(dtype=wp.float32),
+    hist_jerk: wp.array2d(dtype=wp.float32),
     inv_h: float,
+    half_h: float,
+    h2_over_6: float,
+    h_over_6: float,
     # outputs: setpoint at the start of each sub-step, the secant velocity into it, the second difference
     q_start: wp.array3d(dtype=wp.float32),
     v_start: wp.array3d(dtype=wp.float32),
     a_start: wp.array3d(dtype=wp.float32),
 ):
     w, k, j = wp.tid()
-    # positions at t_{k-1}, t_k (start of sub-step k + 1 in 0-based k) and t_{k+1}
-    q_b = q_set[w, k, j]
-    q_a = q_prev[w, j]
-    q_z = q_prev2[w, j]
+    q_a = hist_q[w, j]
+    qd_a = hist_qd[w, j]
+    qdd_a = hist_qdd[w, j]
+    jerk_in = hist_jerk[w, j]
     if k >= 1:
         q_a = q_set[w, k - 1, j]
-        q_z = q_prev[w, j]
-    if k >= 2:
-        q_z = q_set[w, k - 2, j]
-    v_a = (q_a - q_z) * inv_h
-    v_b = (q_b - q_a) * inv_h
+        qd_a = qd_set[w, k - 1, j]
+        qdd_a = qdd_set[w, k - 1, j]
+        qdd_z = hist_qdd[w, j]
+        if k >= 2:
+            qdd_z = qdd_set[w, k - 2, j]
+        jerk_in = (qdd_a - qdd_z) * inv_h
+    jerk = (qdd_set[w, k, j] - qdd_a) * inv_h
     q_start[w, k, j] = q_a
-    v_start[w, k, j] = v_a
-    a_start[w, k, j] = (v_b - v_a) * inv_h
+    v_start[w, k, j] = qd_a - half_h * qdd_a + h2_over_6 * jerk_in
+    a_start[w, k, j] = qdd_a + h_over_6 * (jerk - jerk_in)
 
 
 @wp.kernel
 def _drive_kernel(
     k: int,
+    h: float,
     q_start: wp.array3d(dtype=wp.float32),
     v_start: wp.array3d(dtype=wp.float32),
+    a_start: wp.array3d(dtype=wp.float32),
     feedforward: wp.array3d(dtype=wp.float32),
     stiffness: wp.array(dtype=wp.float32),
     damping: wp.array(dtype=wp.float32),
     effort_limit: wp.array(dtype=wp.float32),
+    joint_friction: wp.array(dtype=wp.float32),
     joint_q: wp.array(dtype=wp.float32),
     joint_qd: wp.array(dtype=wp.float32),
     dof_offset: int,
@@ -484,7 +500,10 @@ def _drive_kernel(
 ):
     w, j = wp.tid()
     i = dof_offset + w * q_start.shape[2] + j
-    t = (feedforward[w, k, j] + stiffness[j] * (q_start[w, k, j] - joint_q[i])
+    # MuJoCo's Euler step applies the joint damping implicitly, at the end velocity of the sub-step, which on the
+    # setpoint trajectory is V_a + h A.
+    v_end = v_start[w, k, j] + h * a_start[w, k, j]
+    t = (feedforward[w, k, j] + joint_friction[j] * v_end + stiffness[j] * (q_start[w, k, j] - joint_q[i])
          + damping[j] * (v_start[w, k, j] - joint_qd[i]))
     t = wp.clamp(t, -effort_limit[j], effort_limit[j])
     joint_f[i] = t
@@ -507,32 +526,38 @@ def _record_kernel(
 
 
 @wp.kernel
-def _shift_history_kernel(q_set: wp.array3d(dtype=wp.float32), q_prev: wp.array2d(dtype=wp.float32),
-                          q_prev2: wp.array2d(dtype=wp.float32)):
+def _shift_history_kernel(q_set: wp.array3d(dtype=wp.float32), qd_set: wp.array3d(dtype=wp.float32),
+                          qdd_set: wp.array3d(dtype=wp.float32), inv_h: float,
+                          hist_q: wp.array2d(dtype=wp.float32), hist_qd: wp.array2d(dtype=wp.float32),
+                          hist_qdd: wp.array2d(dtype=wp.float32), hist_jerk: wp.array2d(dtype=wp.float32)):
     w, j = wp.tid()
     n = q_set.shape[1]
+    qdd_z = hist_qdd[w, j]
     if n >= 2:
-        q_prev2[w, j] = q_set[w, n - 2, j]
-    else:
-        q_prev2[w, j] = q_prev[w, j]
-    q_prev[w, j] = q_set[w, n - 1, j]
+        qdd_z = qdd_set[w, n - 2, j]
+    hist_jerk[w, j] = (qdd_set[w, n - 1, j] - qdd_z) * inv_h
+    hist_q[w, j] = q_set[w, n - 1, j]
+    hist_qd[w, j] = qd_set[w, n - 1, j]
+    hist_qdd[w, j] = qdd_set[w, n - 1, j]
 
 
 @wp.kernel
 def _reset_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
-                  qdd: wp.array2d(dtype=wp.float32), mask: wp.array(dtype=wp.int32), h: float, dof_offset: int,
-                  joint_q: wp.array(dtype=wp.float32), joint_qd: wp.array(dtype=wp.float32),
-                  q_prev: wp.array2d(dtype=wp.float32), q_prev2: wp.array2d(dtype=wp.float32)):
+                  qdd: wp.array2d(dtype=wp.float32), mask: wp.array(dtype=wp.int32), half_h: float,
+                  dof_offset: int, joint_q: wp.array(dtype=wp.float32), joint_qd: wp.array(dtype=wp.float32),
+                  hist_q: wp.array2d(dtype=wp.float32), hist_qd: wp.array2d(dtype=wp.float32),
+                  hist_qdd: wp.array2d(dtype=wp.float32), hist_jerk: wp.array2d(dtype=wp.float32)):
     w, j = wp.tid()
     if mask[w] == 0:
         return
     i = dof_offset + w * q.shape[1] + j
-    # The setpoint one sub-step back (Taylor, jerk unknown) and the secant velocity into the current one.
-    back = q[w, j] - h * qd[w, j] + 0.5 * h * h * qdd[w, j]
     joint_q[i] = q[w, j]
-    joint_qd[i] = (q[w, j] - back) / h
-    q_prev[w, j] = q[w, j]
-    q_prev2[w, j] = back
+    # The simulated velocity is the secant velocity of the sub-step that ends now (jerk before unknown: 0).
+    joint_qd[i] = qd[w, j] - half_h * qdd[w, j]
+    hist_q[w, j] = q[w, j]
+    hist_qd[w, j] = qd[w, j]
+    hist_qdd[w, j] = qdd[w, j]
+    hist_jerk[w, j] = 0.0
 
 
 @wp.kernel
@@ -574,10 +599,16 @@ class SetpointTracker:
             collisions by distance checks).
         use_graph: capture a whole decision step as one Warp graph (CPU and CUDA) after a first eager step.
 
-    `reset(q, qd, qdd)` sets the state and the setpoint history; `step(q_set)` runs one decision step along the
-    position setpoints q_set of shape (W, n, J) at t_k = k dt / n, k = 1..n (e.g. the first output of
-    `KinematicShield.interpolate`). Their velocities and accelerations follow from the positions (finite
-    differences, exact for the piecewise cubic setpoints up to the jerk steps at decision times).
+    `reset(q, qd, qdd)` sets the state and the setpoint history; `step(q_set, qd_set, qdd_set)` runs one
+    decision step along the setpoints of shape (W, n, J) at t_k = k dt / n, k = 1..n, which must be the
+    constant-jerk interpolation of the decision step (`KinematicShield.interpolate(..., n)`), continuing from
+    the last sub-step's setpoint. Sub-step k applies, from the state at t_{k-1},
+
+        tau = clamp(ID(q_a, V_a, A) + kp (q_a - q) + kd (V_a - qd), -effort_limit, effort_limit)
+
+    where q_a is the setpoint at t_{k-1}, V_a the secant velocity into it and A the central second difference of
+    the setpoint positions (see `_prepare_substeps_kernel`): with these, the setpoint positions solve MuJoCo's
+    discrete dynamics exactly, and the PD only corrects rounding and saturation.
     """
 
     def __init__(self, model, *, dt: float = 0.1, substeps: int = 24, stiffness=None, damping=None,
@@ -591,7 +622,8 @@ class SetpointTracker:
             raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
         self.model = model
         self.device = wp.get_device(model.device)
-        self.dynamics = InverseDynamics(model)
+        # Feedforward without the joint damping: the drive adds it at the sub-step's end velocity (see the kernel).
+        self.dynamics = InverseDynamics(model, include_damping=False)
         t = self.dynamics.template
         J, W = t.num_dofs, t.num_worlds
         if np.any(model.joint_target_ke.numpy() != 0) or np.any(model.joint_target_kd.numpy() != 0):
@@ -621,12 +653,15 @@ class SetpointTracker:
 
         dev, n = self.device, self.substeps
         buf3 = lambda: wp.zeros((W, n, J), dtype=wp.float32, device=dev)  # noqa: E731
-        self._q_set, self._q_start, self._v_start, self._a_start, self._feedforward = (buf3() for _ in range(5))
+        self._setpoints = [buf3() for _ in range(3)]  # q, qd, qdd at t_1..t_n, copied in by step()
+        self._q_start, self._v_start, self._a_start, self._feedforward = (buf3() for _ in range(4))
         self._q_out, self._qd_out, self._torque = buf3(), buf3(), buf3()
-        self._q_prev = wp.zeros((W, J), dtype=wp.float32, device=dev)
-        self._q_prev2 = wp.zeros((W, J), dtype=wp.float32, device=dev)
+        # The setpoint at the end of the last decision step (q, qd, qdd) and the jerk of its last sub-step.
+        self._history = [wp.zeros((W, J), dtype=wp.float32, device=dev) for _ in range(4)]
+        joint_damping = np.zeros(J)
+        joint_damping[t.joint_dof[t.joint_dof >= 0]] = t.joint_damping[t.joint_dof >= 0]
         self._gains = [wp.array(x, dtype=wp.float32, device=dev)
-                       for x in (self.stiffness, self.damping, self.effort_limit)]
+                       for x in (self.stiffness, self.damping, self.effort_limit, joint_damping)]
         self.dynamics.reserve(W * n)
         self.use_graph = bool(use_graph)
         self._graph = None
@@ -680,24 +715,27 @@ class SetpointTracker:
             raise ValueError(f"worlds: expected a mask of shape ({W},), got {mask.shape}")
         state = self._states[0]
         wp.launch(_reset_kernel, dim=(W, J),
-                  inputs=[q, qd, qdd, wp.array(mask, dtype=wp.int32, device=self.device), self.substep_dt,
+                  inputs=[q, qd, qdd, wp.array(mask, dtype=wp.int32, device=self.device), 0.5 * self.substep_dt,
                           self.dynamics.template.dof_offset],
-                  outputs=[state.joint_q, state.joint_qd, self._q_prev, self._q_prev2], device=self.device)
+                  outputs=[state.joint_q, state.joint_qd, *self._history], device=self.device)
         import newton
 
         newton.eval_fk(self.model, state.joint_q, state.joint_qd, state)
 
-    def step(self, q_set) -> TrackingStep:
-        """Track the position setpoints q_set (W, n, J) over one decision step; see `TrackingStep`.
+    def step(self, q_set, qd_set, qdd_set) -> TrackingStep:
+        """Track the setpoints (W, n, J) over one decision step; see `TrackingStep`.
 
         Results come back as the kind of array q_set is; Warp results are the tracker's buffers (valid until
         the next step)."""
         W, n, J = self.num_worlds, self.substeps, self.num_joints
-        q_set, kind = _as_warp(q_set, "q_set", self.device, J, 3)
-        if q_set.shape != (W, n, J):
-            raise ValueError(f"q_set: expected shape ({W}, {n}, {J}), got {tuple(q_set.shape)}")
-        wp.launch(_copy_floats_kernel, dim=W * n * J, inputs=[q_set.flatten()], outputs=[self._q_set.flatten()],
-                  device=self.device)
+        kind = None
+        for name, x, buf in zip(("q_set", "qd_set", "qdd_set"), (q_set, qd_set, qdd_set), self._setpoints):
+            arr, k = _as_warp(x, name, self.device, J, 3)
+            kind = kind or k
+            if arr.shape != (W, n, J):
+                raise ValueError(f"{name}: expected shape ({W}, {n}, {J}), got {tuple(arr.shape)}")
+            wp.launch(_copy_floats_kernel, dim=W * n * J, inputs=[arr.flatten()], outputs=[buf.flatten()],
+                      device=self.device)
         if self._graph is not None:
             wp.capture_launch(self._graph)
         else:
@@ -708,19 +746,19 @@ class SetpointTracker:
                 with wp.ScopedCapture(device=self.device) as capture:
                     self._decision_step()
                 self._graph = capture.graph
-        return TrackingStep(*(_hand_back(a, (kind[0], False)) for a in (self._q_out, self._qd_out, self._torque)))
+        return TrackingStep(*(_hand_back(a, (kind[0], None)) for a in (self._q_out, self._qd_out, self._torque)))
 
     def _decision_step(self):
         W, n, J = self.num_worlds, self.substeps, self.num_joints
         h, dev, offset = self.substep_dt, self.device, self.dynamics.template.dof_offset
         wp.launch(_prepare_substeps_kernel, dim=(W, n, J),
-                  inputs=[self._q_set, self._q_prev, self._q_prev2, 1.0 / h],
+                  inputs=[*self._setpoints, *self._history, 1.0 / h, 0.5 * h, h * h / 6.0, h / 6.0],
                   outputs=[self._q_start, self._v_start, self._a_start], device=dev)
         self.dynamics.launch(self._q_start, self._v_start, self._a_start, self._feedforward)
         state_in, state_out = self._states
         for k in range(n):
             wp.launch(_drive_kernel, dim=(W, J),
-                      inputs=[k, self._q_start, self._v_start, self._feedforward, *self._gains,
+                      inputs=[k, h, self._q_start, self._v_start, self._a_start, self._feedforward, *self._gains,
                               state_in.joint_q, state_in.joint_qd, offset],
                       outputs=[self.control.joint_f, self._torque], device=dev)
             self.solver.step(state_in, state_out, self.control, None, h)
@@ -736,5 +774,5 @@ class SetpointTracker:
                       outputs=[dst.joint_qd], device=dev)
             wp.launch(_copy_bodies_kernel, dim=src.body_q.shape[0], inputs=[src.body_q, src.body_qd],
                       outputs=[dst.body_q, dst.body_qd], device=dev)
-        wp.launch(_shift_history_kernel, dim=(W, J), inputs=[self._q_set], outputs=[self._q_prev, self._q_prev2],
+        wp.launch(_shift_history_kernel, dim=(W, J), inputs=[*self._setpoints, 1.0 / h], outputs=self._history,
                   device=dev)
