@@ -39,13 +39,12 @@ TINY_SQUARED = wp.constant(1.0e-30)  # a squared length (m^2) this small: the se
 # Lines closer to parallel than this (sin^2 of their angle) are treated as parallel: the line-line candidate is
 # skipped and the end-point candidates of segment_segment_closest_points are exact. Above it the line-line pair
 # is computed even where float32 makes it noisy: clamped, it is still a real pair of points, and nearly
-# parallel segments crossing in their interiors need it (measured: 1e-6 here costs 1.4e-7 m there, 1e-10 1e-7).
+# parallel segments crossing in their interiors need it (measured max error there: 1.4e-7 m with 1e-6, 9e-8 m
+# with 1e-10).
 PARALLEL_SIN2 = wp.constant(1.0e-10)
 # Core gap (m) below which segment-box also evaluates the penetration measure. The gap found by the exterior
 # search is exact up to rounding (~1e-7 m), so a segment that enters the box always lands below this.
 PENETRATION_CHECK_BELOW = wp.constant(1.0e-4)
-SPHERE_W = wp.constant(SPHERE)
-CAPSULE_W = wp.constant(CAPSULE)
 BOX_W = wp.constant(BOX)
 HALFSPACE_W = wp.constant(HALFSPACE)
 
@@ -240,8 +239,9 @@ def _segment_box_local(a: wp.vec3, d: wp.vec3, h: wp.vec3):
     Rounding: at the breakpoint of face i the sign of f' decides the bracket, and f' is often tiny there (a
     segment nearly parallel to a face, leaving the box's slab in i). a + t d in float32 misses the face by
     ~1e-7 m, which can flip the sign through axis i's own term, which is exactly 0 at the face. So x_i is set
-    on the face. Every candidate is a point of the segment, so the distance is taken at the root and at both
-    ends of the bracket: any remaining rounding can only lose a better candidate, never report a too small gap.
+    on the face. And as every candidate is a point of the segment, the distance is taken at the root and at
+    both ends of the bracket: remaining rounding in the bracket can then only cost a better candidate, never
+    report a gap below the true one. (Either measure alone removed a 1.2e-4 m error that a stress test found.)
     """
     t_lo = float(0.0)
     g_lo = _exterior_slope(a, d, h)
