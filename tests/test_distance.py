@@ -118,7 +118,7 @@ def _coverage(d):
 
 @pytest.mark.parametrize("kinds", PAIR_KINDS, ids=lambda k: "-".join(k))
 def test_random_pairs_match_reference(kinds):
-    """Measured (CPU): max |diff| 6e-7 m (capsule-box), 3e-7 m or less elsewhere, over 4000 pairs per kind."""
+    """Measured (CPU): max |diff| 6e-7 m (sphere-box), 5e-7 m (capsule-box), < 4e-7 m elsewhere; 4000 pairs each."""
     rng = np.random.default_rng(sum(map(ord, "".join(kinds))))
     a, b = random_pairs(rng, *kinds, N_RANDOM)
     d_warp, _, _ = dist.pair_distances(a, b, DEVICE)
@@ -154,7 +154,7 @@ def _rotate(axis, angle, v):
 def test_nearly_parallel_segments_match_reference():
     """Angles 1e-7 to 1e-1 rad, where the line-line closest point is ill-conditioned in float32, and the lines
     cross (seen along their common normal) inside both segments, so the minimum is interior: the end points
-    alone would be up to 1e-3 m off. Measured: max error 1e-7 m."""
+    alone would be up to 1e-3 m off. Measured: max error 1.3e-7 m."""
     rng = np.random.default_rng(11)
     n = 3000
     u = _unit(rng, n)
@@ -201,7 +201,7 @@ def test_segments_nearly_parallel_to_box_faces_match_reference():
 def test_segments_with_ends_on_box_faces_edges_and_corners_match_reference():
     """End points on a lattice of the box's planes (+-2h, +-h, +-h/2, 0), or a hair off them: segments in
     faces, along edges, through corners, nearly parallel to faces at tiny gaps. Found a 1.2e-4 m error in an earlier
-    version (rounding flipped the sign of the slope at a breakpoint). Measured now: 3.6e-7 m."""
+    version (rounding flipped the sign of the slope at a breakpoint). Measured now: 3.5e-7 m."""
     rng = np.random.default_rng(13)
     n = 30000
     h = np.round(rng.uniform(0.01, 0.8, (n, 3)), 2)
@@ -271,7 +271,7 @@ COAL_KINDS = [("capsule", "capsule"), ("capsule", "box"), ("sphere", "capsule"),
 
 @pytest.mark.parametrize("kinds", COAL_KINDS, ids=lambda k: "-".join(k))
 def test_random_pairs_match_coal(kinds):
-    """Measured (CPU): separated max |warp - coal| 5e-7 m (capsule-box); the reference agrees with coal to 1e-14.
+    """Measured (CPU): separated max |warp - coal| 5.4e-7 m (capsule-box); the reference agrees with coal to 3e-15.
 
     Penetrating: coal reports minus the penetration depth (the smallest separating translation). Ours is
     never deeper (a core point at depth D must move at least D + radius to clear), so ours >= coal's value.
