@@ -1,0 +1,326 @@
+"""Thesis contribution B: the braking shield (section 4.5), batched over worlds (and candidates) in Warp kernels.
+
+Before an action is executed, every world simulates it in the background, on setpoints: the candidate step
+followed by a braking trajectory to standstill, sampled `checks_per_step` times per step. The rollout is safe if
+every sample keeps `safety_distance` to the checked pairs (self, static, and predicted moving obstacles), the
+robot comes to rest within `max_braking_time`, and, with `torque_check`, the inverse-dynamics torques of the
+setpoints stay within `torque_scale` x tau_max. Safe: the candidate is executed (and its braking trajectory is
+the backup from then on). Unsafe: the next step of the backup braking trajectory is executed instead (eq. 4.1).
+
+The braking trajectory is a feedback law of each joint's own state (the kinematic shield's braking step with the
+braking limits, clipped into the full limits' safe range), so "the stored braking trajectory" needs no storage:
+from any state on it, the law reproduces exactly the trajectory checked one step earlier.
+
+Pipeline per decision (no Python loop over worlds, candidates or samples):
+1. `_rollout_kernel` (dim worlds*candidates x joints): candidate step and braking steps, joint by joint (joints
+   brake independently), writing the setpoints at every sample time and each rollout's braking duration;
+2. `Scene.distances` over all samples (worlds*candidates, samples);
+3. optionally `InverseDynamics` over all samples;
+4. `_decide_kernel` (dim worlds*candidates): minimum distance up to rest, torque, time-out -> safe / reason.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import warp as wp
+
+from shields.kinematic import KinematicShield
+from shields.kinematic.kernels import kernels_for
+
+K = kernels_for(wp.float32)
+
+REASON_SAFE, REASON_SELF, REASON_STATIC, REASON_MOVING, REASON_TORQUE, REASON_TIMEOUT = range(6)
+REASONS = ("safe", "self", "static", "moving", "torque", "timeout")
+REST_VELOCITY = 0.01  # the reference code's standstill: |v| < 0.01 and |a| < 0.01 for all joints
+REST_ACCELERATION = 0.01
+
+
+@wp.func
+def brake_step(p: float, v: float, a: float, brake: K.Joint, full: K.Joint, clip: int):
+    """Next acceleration of the braking trajectory: braking limits, clipped into the full limits' safe range
+    (needed only when the braking limits are narrower than the full ones)."""
+    a1 = K.brake_acceleration(v, a, brake)
+    if clip != 0:
+        lo, hi, safe = K.acceleration_bounds(p, v, a, full)
+        a1 = wp.clamp(a1, lo, hi)
+    return a1
+
+
+@wp.kernel
+def _rollout_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
+                    qdd: wp.array2d(dtype=wp.float32), candidate: wp.array2d(dtype=wp.float32),
+                    candidates: int, full: wp.array(dtype=K.Joint), brake: wp.array(dtype=K.Joint), clip: int,
+                    steps: int, checks: int,
+                    out_q: wp.array3d(dtype=wp.float32), out_qd: wp.array3d(dtype=wp.float32),
+                    out_qdd: wp.array3d(dtype=wp.float32), rest_step: wp.array(dtype=wp.int32)):
+    """Rollout r = world * candidates + c, joint j: samples at t = dt (k + i / checks), i = 1..checks, of step k."""
+    r, j = wp.tid()
+    w = r / candidates
+    p = q[w, j]
+    v = qd[w, j]
+    a = qdd[w, j]
+    dt = full[j].dt
+    rested = int(-1)
+    for k in range(steps):
+        a1 = candidate[r, j]
+        if k > 0:
+            a1 = brake_step(p, v, a, brake[j], full[j], clip)
+        jerk = (a1 - a) / dt
+        for i in range(checks):
+            t = dt * float(i + 1) / float(checks)
+            s = k * checks + i
+            out_q[r, s, j] = K.position_at(p, v, a, jerk, t)
+            out_qd[r, s, j] = v + a * t + 0.5 * jerk * t * t
+            out_qdd[r, s, j] = a + jerk * t
+        p_next = K.step_position(p, v, a, a1, dt)
+        v = K.step_velocity(v, a, a1, dt)
+        p = p_next
+        a = a1
+        if rested < 0 and k > 0 and wp.abs(v) < REST_VELOCITY and wp.abs(a) < REST_ACCELERATION:
+            rested = k
+    if rested < 0:
+        rested = steps  # still moving at the end: a time-out
+    wp.atomic_max(rest_step, r, rested)
+
+
+@wp.kernel
+def _decide_kernel(distance: wp.array3d(dtype=wp.float32), rest_step: wp.array(dtype=wp.int32),
+                   torque_excess: wp.array(dtype=wp.float32), checks: int, steps: int, safety: float,
+                   check_moving: int, dt: float,
+                   safe: wp.array(dtype=wp.int32), reason: wp.array(dtype=wp.int32),
+                   min_distance: wp.array(dtype=wp.float32), braking_time: wp.array(dtype=wp.float32)):
+    r = wp.tid()
+    end = rest_step[r]
+    last = wp.min(end + 1, steps) * checks  # samples up to and including the step that comes to rest
+    best = float(1.0e3)
+    why = int(REASON_SAFE)
+    for s in range(last):
+        for c in range(3):
+            if c == 2 and check_moving == 0:
+                continue
+            d = distance[r, s, c]
+            if d < best:
+                best = d
+                if d < safety:
+                    why = REASON_SELF + c
+    if why == REASON_SAFE and torque_excess[r] > 0.0:
+        why = REASON_TORQUE
+    if why == REASON_SAFE and end >= steps:
+        why = REASON_TIMEOUT
+    min_distance[r] = best
+    braking_time[r] = float(end) * dt
+    reason[r] = why
+    safe[r] = int(why == REASON_SAFE)
+
+
+@wp.kernel
+def _torque_excess_kernel(tau: wp.array3d(dtype=wp.float32), tau_max: wp.array(dtype=wp.float32),
+                          rest_step: wp.array(dtype=wp.int32), checks: int, steps: int,
+                          excess: wp.array(dtype=wp.float32)):
+    """Largest |tau| / tau_max - 1 over the samples up to rest, per rollout (atomic over joints)."""
+    r, s, j = wp.tid()
+    if s >= wp.min(rest_step[r] + 1, steps) * checks:
+        return
+    wp.atomic_max(excess, r, wp.abs(tau[r, s, j]) / tau_max[j] - 1.0)
+
+
+@wp.kernel
+def _choose_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
+                   qdd: wp.array2d(dtype=wp.float32), candidate: wp.array2d(dtype=wp.float32),
+                   safe: wp.array(dtype=wp.int32), full: wp.array(dtype=K.Joint), brake: wp.array(dtype=K.Joint),
+                   clip: int, qdd_next: wp.array2d(dtype=wp.float32), action: wp.array2d(dtype=wp.float32),
+                   adjusted: wp.array(dtype=wp.int32)):
+    """Safe candidate or the backup braking step; the executed action by eq. 4.8."""
+    w, j = wp.tid()
+    p = q[w, j]
+    v = qd[w, j]
+    a = qdd[w, j]
+    a1 = candidate[w, j]
+    if safe[w] == 0:
+        a1 = brake_step(p, v, a, brake[j], full[j], clip)
+        if j == 0:
+            adjusted[w] = 1
+    elif j == 0:
+        adjusted[w] = 0
+    qdd_next[w, j] = a1
+    lo, hi, ok = K.acceleration_bounds(p, v, a, full[j])
+    width = hi - lo
+    m = float(0.0)
+    if width > 1.0e-9:
+        m = wp.clamp(2.0 * (a1 - lo) / width - 1.0, -1.0, 1.0)
+    action[w, j] = m
+
+
+@dataclasses.dataclass
+class Rollouts:
+    """The background rollouts of one check: per rollout (world x candidate) safe, reason, minimum distance
+    (m) and braking duration (s); the sampled setpoints (rollouts, samples, J) stay on the device."""
+
+    safe: wp.array
+    reason: wp.array
+    min_distance: wp.array
+    braking_time: wp.array
+    q: wp.array
+    qd: wp.array
+    qdd: wp.array
+
+
+class BrakingShield:
+    """The braking shield for a scene (`scenes.make(...)`), batched over its worlds, on the scene's device."""
+
+    def __init__(self, scene, dt: float = 0.1, safety_distance: float = 0.01, checks_per_step: int = 3,
+                 torque_check: bool = False, torque_scale: float = 1.0, brake_acceleration_scale: float = 1.0,
+                 brake_jerk_scale: float = 1.0, max_braking_time: float = 2.0, check_moving: bool = True):
+        for name, value, ok in (("dt", dt, dt > 0), ("safety_distance", safety_distance, safety_distance >= 0),
+                                ("checks_per_step", checks_per_step, int(checks_per_step) == checks_per_step
+                                 and checks_per_step >= 1),
+                                ("torque_scale", torque_scale, 0 < torque_scale <= 1),
+                                ("max_braking_time", max_braking_time, max_braking_time >= dt)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
+                raise ValueError(f"{name}: invalid value {value!r}")
+        self.scene = scene
+        self.device = scene.device
+        self.dt = float(dt)
+        self.safety_distance = float(safety_distance)
+        self.checks_per_step = int(checks_per_step)
+        self.torque_check = bool(torque_check)
+        self.torque_scale = float(torque_scale)
+        self.max_braking_time = float(max_braking_time)
+        self.check_moving = bool(check_moving)
+        # the candidate step plus the braking steps that max_braking_time allows
+        self.steps = 1 + int(math.ceil(max_braking_time / dt - 1e-9))
+        self.kinematic = KinematicShield(scene.limits, dt, device=self.device, dtype=np.float32)
+        brake_limits = self.kinematic.limits.scaled(acceleration=brake_acceleration_scale, jerk=brake_jerk_scale)
+        self._brake_shield = KinematicShield(brake_limits, dt, device=self.device, dtype=np.float32)
+        self._full = self.kinematic._joints
+        self._brake = self._brake_shield._joints
+        self._clip = int(brake_acceleration_scale < 1.0 or brake_jerk_scale < 1.0)
+        self._dynamics = None
+        if self.torque_check:
+            if scene.limits.torque_max is None:
+                raise ValueError("torque_check needs torque limits for every joint")
+            from scenes.dynamics import InverseDynamics
+
+            self._dynamics = InverseDynamics(scene.model, device=self.device)
+            self._tau_max = wp.array((scene.limits.torque_max * torque_scale).astype(np.float32),
+                                     device=self.device)
+        self.last: Rollouts | None = None
+
+    # ------------------------------------------------------------------------------------------------------
+    @property
+    def samples(self) -> int:
+        return self.steps * self.checks_per_step
+
+    def sample_times(self) -> np.ndarray:
+        """Times (s, after the decision) of the rollout's samples."""
+        k = np.arange(self.samples)
+        return self.dt * (k // self.checks_per_step + (k % self.checks_per_step + 1) / self.checks_per_step)
+
+    def check(self, q, qd, qdd, candidate_qdd) -> Rollouts:
+        """Background rollouts of candidate next accelerations (W, C, J) (or (W, J)) from setpoints (W, J)."""
+        w, j = q.shape
+        cand = candidate_qdd if candidate_qdd.ndim == 3 else candidate_qdd.reshape((w, 1, j))
+        c = cand.shape[1]
+        rollouts = w * c
+        cand2 = cand.reshape((rollouts, j))
+        shape = (rollouts, self.samples, j)
+        out_q, out_qd, out_qdd = (wp.empty(shape, dtype=wp.float32, device=self.device) for _ in range(3))
+        rest = wp.zeros(rollouts, dtype=wp.int32, device=self.device)
+        wp.launch(_rollout_kernel, dim=(rollouts, j),
+                  inputs=[q, qd, qdd, cand2, c, self._full, self._brake, self._clip, self.steps,
+                          self.checks_per_step], outputs=[out_q, out_qd, out_qdd, rest], device=self.device)
+        moving = None
+        human_q = None
+        scene = self.scene
+        if self.check_moving and scene.moving is not None:
+            if scene.moving.num_rigid:
+                moving = _repeat_candidates(scene.moving.rigid_capsules_at(self.sample_times()), c)
+            if scene.human is not None:
+                human_q = _repeat_candidates((scene.moving.current_joint_poses(self.samples),), c)[0]
+        dist = scene.distances(out_q, human_q=human_q, moving=moving, include_moving=self.check_moving).distance
+        excess = wp.full(rollouts, -1.0, dtype=wp.float32, device=self.device)
+        if self.torque_check:
+            tau = self._dynamics.torques(out_q, out_qd, out_qdd)
+            wp.launch(_torque_excess_kernel, dim=shape, inputs=[tau, self._tau_max, rest, self.checks_per_step,
+                                                                self.steps], outputs=[excess], device=self.device)
+        safe = wp.empty(rollouts, dtype=wp.int32, device=self.device)
+        reason, min_d, braking = (wp.empty(rollouts, dtype=t, device=self.device)
+                                  for t in (wp.int32, wp.float32, wp.float32))
+        wp.launch(_decide_kernel, dim=rollouts,
+                  inputs=[dist, rest, excess, self.checks_per_step, self.steps, self.safety_distance,
+                          int(self.check_moving), self.dt], outputs=[safe, reason, min_d, braking],
+                  device=self.device)
+        self.last = Rollouts(safe, reason, min_d, braking, out_q, out_qd, out_qdd)
+        return self.last
+
+    # ------------------------------------------------------------------------------------------------------
+    def reset(self, q, qd=None, qdd=None, worlds=None):
+        """Check that the worlds' setpoints are at rest and collision-free with the safety distance (the initial
+        background check, section 4.4); raises ValueError naming the first world that is not."""
+        qn = q.numpy() if isinstance(q, wp.array) else np.asarray(q)
+        rows = np.arange(qn.shape[0]) if worlds is None else np.asarray(worlds).reshape(-1)
+        if rows.dtype == bool:
+            rows = np.nonzero(rows)[0]
+        for name, x in (("qd", qd), ("qdd", qdd)):
+            if x is not None:
+                xn = x.numpy() if isinstance(x, wp.array) else np.asarray(x)
+                moving = np.abs(xn[rows]).max(axis=1) > 0.0
+                if moving.any():
+                    raise ValueError(f"reset: world {rows[np.argmax(moving)]} does not start at rest ({name} != 0)")
+        zero = np.zeros_like(qn)
+        self.kinematic.check_state(qn[rows], zero[rows], zero[rows], what="reset state")
+        d = self.scene.distances(wp.array(qn.astype(np.float32), device=self.device), include_moving=False)
+        dn = d.distance.numpy()[rows, 0, :2]
+        bad = np.nonzero(dn.min(axis=1) < self.safety_distance)[0]
+        if bad.size:
+            w = rows[bad[0]]
+            raise ValueError(f"reset: world {w} starts in collision or closer than the safety distance "
+                             f"({self.safety_distance} m): self {dn[bad[0], 0]:.4f} m, static {dn[bad[0], 1]:.4f} m")
+
+    def filter(self, state, action):
+        """(executed action (W, J), adjusted (W,), info) for setpoints state = (q, qd, qdd) and actions (W, J).
+
+        info: `qdd_next` (the executed next accelerations, to step with directly), `min_distance` and
+        `braking_time` of the candidate's rollout, `reason` (codes into REASONS)."""
+        q, qd, qdd = state
+        candidate = self.kinematic.next_acceleration(action, q, qd, qdd)
+        roll = self.check(q, qd, qdd, candidate)
+        w, j = q.shape
+        qdd_next = wp.empty((w, j), dtype=wp.float32, device=self.device)
+        executed = wp.empty((w, j), dtype=wp.float32, device=self.device)
+        adjusted = wp.empty(w, dtype=wp.int32, device=self.device)
+        wp.launch(_choose_kernel, dim=(w, j),
+                  inputs=[q, qd, qdd, candidate, roll.safe, self._full, self._brake, self._clip],
+                  outputs=[qdd_next, executed, adjusted], device=self.device)
+        info = {"qdd_next": qdd_next, "min_distance": roll.min_distance, "braking_time": roll.braking_time,
+                "reason": roll.reason}
+        return executed, adjusted, info
+
+
+@wp.kernel
+def _repeat_vec3_kernel(src: wp.array3d(dtype=wp.vec3), candidates: int, out: wp.array3d(dtype=wp.vec3)):
+    r, s, m = wp.tid()
+    out[r, s, m] = src[r / candidates, s, m]
+
+
+@wp.kernel
+def _repeat_float_kernel(src: wp.array3d(dtype=wp.float32), candidates: int, out: wp.array3d(dtype=wp.float32)):
+    r, s, m = wp.tid()
+    out[r, s, m] = src[r / candidates, s, m]
+
+
+def _repeat_candidates(arrays, candidates: int):
+    """Per-world arrays (W, S, M) repeated for each candidate: (W * C, S, M)."""
+    if candidates == 1:
+        return tuple(arrays)
+    out = []
+    for a in arrays:
+        shape = (a.shape[0] * candidates, a.shape[1], a.shape[2])
+        b = wp.empty(shape, dtype=a.dtype, device=a.device)
+        kernel = _repeat_vec3_kernel if a.dtype == wp.vec3 else _repeat_float_kernel
+        wp.launch(kernel, dim=shape, inputs=[a, candidates], outputs=[b], device=a.device)
+        out.append(b)
+    return tuple(out)
