@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -24,11 +26,14 @@ IIWA_START = np.array([0.3, 0.6, -0.2, -1.2, 0.4, 0.8, 0.1], dtype=np.float32)
 def build_model(name: str, num_worlds: int = 1, floating: bool = False):
     robot = newton.ModelBuilder()
     robot.add_urdf(str(robots.load(name).description_path), floating=floating)
-    if num_worlds == 1:
-        return robot.finalize("cpu")
-    builder = newton.ModelBuilder()
-    builder.replicate(robot, num_worlds)
-    return builder.finalize("cpu")
+    builder = robot
+    if num_worlds > 1:
+        builder = newton.ModelBuilder()
+        builder.replicate(robot, num_worlds)
+    with warnings.catch_warnings():
+        # ARMAR-6's description has two bodies whose inertia Newton corrects; both models see the corrected one.
+        warnings.filterwarnings("ignore", message="Inertia validation corrected")
+        return builder.finalize("cpu")
 
 
 @pytest.fixture(scope="module")
@@ -292,6 +297,32 @@ def test_effort_limits_hold_and_are_what_acts(models):
     np.testing.assert_allclose(acting, torque[1:], atol=0.01 * limit.max())
 
 
+def test_armar6_tracking_with_joint_damping(models):
+    """ARMAR-6 (17 joints, a prismatic torso, viscous joint damping 0.5 N m s/rad on joints whose wrist inertia is
+    below 0.01 kg m^2, which MuJoCo's Euler step applies implicitly): within a millidegree (and 0.02 mm on the
+    torso), and the reported torques act: M (v_k - v_{k-1}) / h + C + g + D v_k equals them."""
+    spec = robots.load("armar6")
+    tracker = SetpointTracker(models("armar6"), dt=DT, substeps=SUBSTEPS)
+    shield = KinematicShield(spec.limits, DT)
+    rng = np.random.default_rng(3)
+    q = np.clip(np.zeros((1, 17)), shield.limits.position_min + 0.3, shield.limits.position_max - 0.3)
+    q, qd, qdd = q.astype(np.float32), np.zeros((1, 17), np.float32), np.zeros((1, 17), np.float32)
+    tracker.reset(q)
+    prismatic = np.array([t == "prismatic" for t in spec.limits.types])
+    damping = tracker.dynamics.template.joint_damping[tracker.dynamics.template.joint_dof >= 0]
+    for _ in range(8):
+        nxt = shield.next_acceleration(rng.uniform(-1, 1, q.shape).astype(np.float32), q, qd, qdd)
+        setpoints = shield.interpolate(q, qd, qdd, nxt, SUBSTEPS)
+        res = tracker.step(*setpoints)
+        err = np.abs(res.q - setpoints[0])[0]
+        assert np.degrees(err[:, ~prismatic]).max() < 1e-3
+        assert err[:, prismatic].max() < 2e-5
+        acc = (res.qd[0, 1:] - res.qd[0, :-1]) / H
+        acting = tracker.dynamics.torques(res.q[0, :-1], res.qd[0, :-1], acc) + damping * (acc * H)
+        np.testing.assert_allclose(acting, res.torque[0, 1:], atol=0.02)
+        q, qd, qdd = shield.step(q, qd, qdd, nxt)
+
+
 def test_worlds_are_independent(models, iiwa_tracking):
     """W = 4 worlds with their own actions: each world's results are those of a W = 1 run on its inputs."""
     tracker4 = SetpointTracker(models("iiwa7", 4), dt=DT, substeps=SUBSTEPS)
@@ -305,6 +336,13 @@ def test_worlds_are_independent(models, iiwa_tracking):
             for x1, x4 in zip(a, b):
                 np.testing.assert_array_equal(x1[0], x4[w])
     np.testing.assert_array_equal(tracker4.stiffness, tracker1.stiffness)
+
+    # Resetting one world leaves the others as they are.
+    before = tracker4.state.joint_q.numpy().reshape(4, 7).copy()
+    tracker4.reset(np.tile(IIWA_START, (4, 1)), worlds=[False, True, False, False])
+    after = tracker4.state.joint_q.numpy().reshape(4, 7)
+    np.testing.assert_array_equal(after[1], IIWA_START)
+    np.testing.assert_array_equal(after[[0, 2, 3]], before[[0, 2, 3]])
 
 
 def test_graph_matches_eager(models):
