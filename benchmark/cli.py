@@ -104,6 +104,46 @@ def perf_distance(
                                    "rows": [r.__dict__ for r in rows]}, indent=2))
 
 
+@perf_app.command("braking")
+def perf_braking(
+    scene: str = typer.Option("three_iiwas", help="scene name"),
+    worlds: str = typer.Option("1,64,4096", help="comma-separated world counts"),
+    device: str = typer.Option("cpu", help="Warp device"),
+    seconds: float = typer.Option(1.0, help="minimum timed seconds per world count"),
+    torque_check: bool = typer.Option(False, help="also check torques (inverse dynamics of the setpoints)"),
+    peer: bool = typer.Option(True, help="time the thesis-style PyBullet check in the same run"),
+    out: Path = typer.Option(None, help="also write the figures to this JSON file"),
+):
+    """Shielded decisions per second and the real-time ratio (Table 4.6), with PyBullet as the peer."""
+    from benchmark import machine
+    from benchmark.perf import braking
+
+    _check_scene(scene)
+    rows = braking.run(scene, _ints(worlds), device, seconds, torque_check=torque_check)
+    peer_result = braking.pybullet_peer(scene, torque_check=torque_check) if peer else None
+    where = machine.describe(device)
+    table = Table(title=f"Braking shield, {scene}, torque check {'on' if torque_check else 'off'}\n{where}")
+    for col in ("worlds", "decisions/s", "per call", "real-time ratio per world", "x PyBullet"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        ratio = "-" if peer_result is None else f"{peer_result['seconds_per_decision'] * r.decisions_per_s:.0f}"
+        table.add_row(str(r.worlds), f"{r.decisions_per_s:.3g}", f"{r.seconds_per_call * 1e3:.2f} ms",
+                      f"{r.real_time_ratio:.2%}", ratio)
+    console.print(table)
+    if peer_result is None:
+        console.print("PyBullet peer: not measured (pybullet missing, or no PyBullet model for this scene)")
+    else:
+        console.print(f"PyBullet peer (DIRECT, meshes, getClosestPoints per pair, one world at a time): "
+                      f"{peer_result['seconds_per_decision'] * 1e3:.1f} ms per decision "
+                      f"({peer_result['pairs']} pairs x {peer_result['mean_samples']:.1f} samples), real-time ratio "
+                      f"{peer_result['seconds_per_decision'] / 0.1:.0%}; thesis Table 4.6: 12.0 % (one iiwa, "
+                      f"collision checks), 30.4 % (ARMAR-6)")
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"machine": where, "scene": scene, "torque_check": torque_check,
+                                   "peer": peer_result, "rows": [r.__dict__ for r in rows]}, indent=2))
+
+
 def _check_scene(name: str):
     import scenes
 

@@ -80,12 +80,24 @@ class GeometryArrays:
     cm: wp.array(dtype=wp.vec2i)
 
 
+@wp.func
+def pose_needed(pose: int, samples: int, valid: wp.array(dtype=wp.int32)):
+    """Poses are numbered row * samples + sample; valid[row] samples of a row are evaluated (all if valid is
+    empty), the rest skipped (a braking rollout that is at rest needs no more checks)."""
+    if valid.shape[0] == 0:
+        return True
+    return pose % samples < valid[pose / samples]
+
+
 @wp.kernel
 def place_capsules_kernel(tree: TreeArrays, geo: GeometryArrays, q: wp.array2d(dtype=wp.float32),
+                          samples: int, valid: wp.array(dtype=wp.int32),
                           links: wp.array2d(dtype=wp.transform), p0: wp.array2d(dtype=wp.vec3),
                           p1: wp.array2d(dtype=wp.vec3)):
     """Forward kinematics of one pose per thread, then every capsule's endpoints in the world frame."""
     pose = wp.tid()
+    if not pose_needed(pose, samples, valid):
+        return
     for link in range(tree.num_links):
         parent = tree.parent[link]
         parent_tf = wp.transform_identity()
@@ -101,11 +113,18 @@ def place_capsules_kernel(tree: TreeArrays, geo: GeometryArrays, q: wp.array2d(d
 @wp.kernel
 def min_distances_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1: wp.array2d(dtype=wp.vec3),
                          moving_p0: wp.array2d(dtype=wp.vec3), moving_p1: wp.array2d(dtype=wp.vec3),
-                         moving_radius: wp.array2d(dtype=wp.float32),
+                         moving_radius: wp.array2d(dtype=wp.float32), samples: int,
+                         valid: wp.array(dtype=wp.int32),
                          out_distance: wp.array2d(dtype=wp.float32), out_pair: wp.array2d(dtype=wp.int32)):
     """Per pose and category: the minimum signed distance and the pair (index into that category's lists,
-    numbered capsule-capsule, then capsule-box, capsule-floor, capsule-moving) that attains it."""
+    numbered capsule-capsule, then capsule-box, capsule-floor, capsule-moving) that attains it. Skipped poses
+    (see pose_needed) report FAR."""
     pose = wp.tid()
+    if not pose_needed(pose, samples, valid):
+        for c in range(3):
+            out_distance[pose, c] = float(FAR)
+            out_pair[pose, c] = -1
+        return
     best_self = float(FAR)
     best_static = float(FAR)
     best_moving = float(FAR)
@@ -290,8 +309,9 @@ def select_pairs(tree: KinematicTree, capsules: CapsuleTable, boxes, floors, can
     links = wp.empty((n, tree.parent.shape[0]), dtype=wp.transform, device="cpu")
     p0 = wp.empty((n, len(capsules.link)), dtype=wp.vec3, device="cpu")
     p1 = wp.empty_like(p0)
-    wp.launch(place_capsules_kernel, dim=n, inputs=[ta, geo, wp.array(q, device="cpu")], outputs=[links, p0, p1],
-              device="cpu")
+    no_skip = wp.empty(0, dtype=wp.int32, device="cpu")
+    wp.launch(place_capsules_kernel, dim=n, inputs=[ta, geo, wp.array(q, device="cpu"), 1, no_skip],
+              outputs=[links, p0, p1], device="cpu")
     outs = [wp.empty((n, max(len(x), 1)), dtype=wp.float32, device="cpu")
             for x in (candidates.capsule_capsule, candidates.capsule_box, candidates.capsule_floor)]
     wp.launch(pair_distance_matrix_kernel, dim=n, inputs=[geo, p0, p1], outputs=outs, device="cpu")

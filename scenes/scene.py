@@ -219,12 +219,15 @@ class Scene:
             self._buffers[key] = buf
         return buf
 
-    def distances(self, q, human_q=None, moving=None, include_moving: bool = True) -> Distances:
+    def distances(self, q, human_q=None, moving=None, include_moving: bool = True,
+                  valid_samples: wp.array | None = None) -> Distances:
         """Minimum signed distance per category for robot joint positions q of shape (W, S, J) (or (W, J)).
 
         human_q: the human's joint positions (W, S, 8) in the human scene (default: its current pose);
         moving: the rigid moving obstacles' capsules per pose, as returned by `moving.rigid_capsules_at(...)`
-        (default: where they are now). include_moving=False leaves moving obstacles out (any W then)."""
+        (default: where they are now). include_moving=False leaves moving obstacles out (any W then).
+        valid_samples: optional (W,) int32 array; only the first valid_samples[w] samples of row w are checked,
+        the others report FAR."""
         q = _as_poses(q, self.num_joints, self.device, "q")
         w, s, _ = q.shape
         n = w * s
@@ -243,7 +246,8 @@ class Scene:
         links = self._buffer("links", (n, len(self.tree.link_names)), wp.transform)
         p0 = self._buffer("p0", (n, len(self.capsules.link)), wp.vec3)
         p1 = self._buffer("p1", (n, len(self.capsules.link)), wp.vec3)
-        wp.launch(collision.place_capsules_kernel, dim=n, inputs=[self._tree, self._geo, packed],
+        valid = self._buffer("all_valid", (0,), wp.int32) if valid_samples is None else valid_samples
+        wp.launch(collision.place_capsules_kernel, dim=n, inputs=[self._tree, self._geo, packed, s, valid],
                   outputs=[links, p0, p1], device=self.device)
         geo = self._geo if include_moving else self._geo_static
         if moving is None and include_moving and self.moving is not None and self.moving.num_rigid:
@@ -257,7 +261,7 @@ class Scene:
             m0, m1, mr = (x.reshape((n, x.shape[2])) for x in moving)
         dist = wp.empty((n, 3), dtype=wp.float32, device=self.device)
         pair = wp.empty((n, 3), dtype=wp.int32, device=self.device)
-        wp.launch(collision.min_distances_kernel, dim=n, inputs=[geo, p0, p1, m0, m1, mr],
+        wp.launch(collision.min_distances_kernel, dim=n, inputs=[geo, p0, p1, m0, m1, mr, s, valid],
                   outputs=[dist, pair], device=self.device)
         return Distances(dist.reshape((w, s, 3)), pair.reshape((w, s, 3)))
 

@@ -87,6 +87,14 @@ def _rollout_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.flo
 
 
 @wp.kernel
+def _valid_samples_kernel(rest_step: wp.array(dtype=wp.int32), checks: int, steps: int,
+                          valid: wp.array(dtype=wp.int32)):
+    """Samples worth checking: up to and including the step that comes to rest."""
+    r = wp.tid()
+    valid[r] = wp.min(rest_step[r] + 1, steps) * checks
+
+
+@wp.kernel
 def _decide_kernel(distance: wp.array3d(dtype=wp.float32), rest_step: wp.array(dtype=wp.int32),
                    torque_excess: wp.array(dtype=wp.float32), checks: int, steps: int, safety: float,
                    check_moving: int, dt: float,
@@ -240,7 +248,11 @@ class BrakingShield:
                 moving = _repeat_candidates(scene.moving.rigid_capsules_at(self.sample_times()), c)
             if scene.human is not None:
                 human_q = _repeat_candidates((scene.moving.current_joint_poses(self.samples),), c)[0]
-        dist = scene.distances(out_q, human_q=human_q, moving=moving, include_moving=self.check_moving).distance
+        valid = wp.empty(rollouts, dtype=wp.int32, device=self.device)
+        wp.launch(_valid_samples_kernel, dim=rollouts, inputs=[rest, self.checks_per_step, self.steps],
+                  outputs=[valid], device=self.device)
+        dist = scene.distances(out_q, human_q=human_q, moving=moving, include_moving=self.check_moving,
+                               valid_samples=valid).distance
         excess = wp.full(rollouts, -1.0, dtype=wp.float32, device=self.device)
         if self.torque_check:
             tau = self._dynamics.torques(out_q, out_qd, out_qdd)

@@ -62,12 +62,14 @@ def run(scene_name: str, worlds=(1, 64, 4096), samples: int = 30, device: str = 
         pair = wp.empty((n, 3), dtype=wp.int32, device=device)
         geo = scene._geo_static
 
+        every = wp.empty(0, dtype=wp.int32, device=device)
+
         def fk():
-            wp.launch(collision.place_capsules_kernel, dim=n, inputs=[scene._tree, scene._geo, packed],
-                      outputs=[links, p0, p1], device=device)
+            wp.launch(collision.place_capsules_kernel, dim=n, inputs=[scene._tree, scene._geo, packed, samples,
+                                                                      every], outputs=[links, p0, p1], device=device)
 
         def pairs():
-            wp.launch(collision.min_distances_kernel, dim=n, inputs=[geo, p0, p1, m0, m0, mr],
+            wp.launch(collision.min_distances_kernel, dim=n, inputs=[geo, p0, p1, m0, m0, mr, samples, every],
                       outputs=[dist, pair], device=device)
 
         t_fk = _seconds(fk, min_seconds)
