@@ -34,13 +34,13 @@ import warp as wp
 
 # ------------------------------------------------------------------------------------------------------------
 # Tracking drive: per-joint stiffness kp = I w^2 and damping kd = 2 zeta I w, with I the smallest effective
-# inertia of the joint over reference poses and w = 2 pi bandwidth. The drive is explicit (evaluated at the start
-# of each sub-step), so a mode of the coupled arm that sees lambda times its joints' gains is stable if
-# lambda (x^2 + 4 zeta x) < 4 with x = w h. At h = 0.1 s / 24 the bandwidth below gives x = 0.21, and lambda (the
-# largest eigenvalue of diag(I)^1/2 M^-1 diag(I)^1/2 over 500 random poses) was 1.9 for the iiwa, 2.6 for
-# ARMAR-6 and 2.0 for the human: 1.6, 2.3 and 1.8 against 4. The feedforward does the tracking; the PD only
-# corrects rounding and recovers from saturation, so a modest bandwidth is enough.
-TRACKING_BANDWIDTH_HZ = 8.0
+# inertia of the joint over reference poses and w = 2 pi x bandwidth, by default w = TRACKING_OMEGA_H / h. The drive
+# is explicit (evaluated at the start of each sub-step), so a mode of the coupled arm that sees lambda times its
+# joints' gains is stable if lambda (x^2 + 4 zeta x) < 4 with x = w h. With x = 0.2 (7.6 Hz at h = 0.1 s / 24) and
+# lambda, the largest eigenvalue of diag(I)^1/2 M^-1 diag(I)^1/2 over 500 random poses, at 1.9 for the iiwa, 2.6
+# for ARMAR-6 and 2.0 for the human, that is 1.6, 2.2 and 1.7 against 4. The feedforward does the tracking; the
+# PD only corrects rounding and recovers from saturation, so a modest bandwidth is enough.
+TRACKING_OMEGA_H = 0.2
 TRACKING_DAMPING_RATIO = 1.0
 # Reference poses for the effective inertia: the zero pose and this many random poses within the joint limits.
 GAIN_REFERENCE_POSES = 64
@@ -594,7 +594,7 @@ class SetpointTracker:
             this class's own).
         dt: decision step in seconds; substeps: MuJoCo steps per decision step (h = dt / substeps).
         stiffness, damping: per-joint PD gains (J,) in N m/rad and N m s/rad (N/m, N s/m for prismatic joints);
-            by default derived from `bandwidth_hz` and `damping_ratio` (see TRACKING_BANDWIDTH_HZ).
+            by default derived from `bandwidth_hz` (default TRACKING_OMEGA_H / (2 pi h)) and `damping_ratio`.
         effort_limit: per-joint torque limits (J,); default `model.joint_effort_limit` (the URDF's efforts).
         contacts: let MuJoCo simulate contacts between the shapes (off: the shields and metrics detect
             collisions by distance checks).
@@ -605,15 +605,16 @@ class SetpointTracker:
     constant-jerk interpolation of the decision step (`KinematicShield.interpolate(..., n)`), continuing from
     the last sub-step's setpoint. Sub-step k applies, from the state at t_{k-1},
 
-        tau = clamp(ID(q_a, V_a, A) + kp (q_a - q) + kd (V_a - qd), -effort_limit, effort_limit)
+        tau = clamp(ID(q_a, V_a, A) + D h A + kp (q_a - q) + kd (V_a - qd), -effort_limit, effort_limit)
 
-    where q_a is the setpoint at t_{k-1}, V_a the secant velocity into it and A the central second difference of
-    the setpoint positions (see `_prepare_substeps_kernel`): with these, the setpoint positions solve MuJoCo's
-    discrete dynamics exactly, and the PD only corrects rounding and saturation.
+    where q_a is the setpoint at t_{k-1}, V_a the secant velocity into it, A the central second difference of the
+    setpoint positions (see `_prepare_substeps_kernel`) and D h A moves the joint damping to the end velocity
+    of the sub-step, where MuJoCo's Euler step applies it. With these the setpoint positions solve MuJoCo's
+    discrete dynamics exactly, and the PD only corrects rounding and saturation. `step` returns a `TrackingStep`.
     """
 
     def __init__(self, model, *, dt: float = 0.1, substeps: int = 24, stiffness=None, damping=None,
-                 bandwidth_hz: float = TRACKING_BANDWIDTH_HZ, damping_ratio: float = TRACKING_DAMPING_RATIO,
+                 bandwidth_hz: float | None = None, damping_ratio: float = TRACKING_DAMPING_RATIO,
                  effort_limit=None, contacts: bool = False, use_graph: bool = True):
         import newton
 
@@ -643,8 +644,8 @@ class SetpointTracker:
         if np.any(self.stiffness < 0) or np.any(self.damping < 0):
             raise ValueError("stiffness, damping: must not be negative")
 
-        # Euler: nothing in the drive depends on velocity implicitly, so the step is plain semi-implicit Euler
-        # and the torque written to joint_f is exactly what acts.
+        # Euler: semi-implicit Euler with only the joint damping implicit (the drive accounts for it); joint_f has
+        # no velocity derivative, so the torque written there is exactly what acts.
         self.solver = newton.solvers.SolverMuJoCo(model, disable_contacts=not contacts, integrator="euler")
         self._states = [model.state(), model.state()]
         self.control = model.control()
@@ -665,7 +666,6 @@ class SetpointTracker:
         self.dynamics.reserve(W * n)
         self.use_graph = bool(use_graph)
         self._graph = None
-        self._eager_steps = 0
         self.reset(np.zeros((W, J), dtype=np.float32))
 
     # --------------------------------------------------------------------------------------------------------
@@ -686,10 +686,13 @@ class SetpointTracker:
         m = self.dynamics.mass_matrix(q.astype(np.float32)).astype(np.float64)
         return (1.0 / np.diagonal(np.linalg.inv(m), axis1=1, axis2=2)).min(axis=0)
 
-    def default_gains(self, bandwidth_hz: float = TRACKING_BANDWIDTH_HZ,
+    def default_gains(self, bandwidth_hz: float | None = None,
                       damping_ratio: float = TRACKING_DAMPING_RATIO) -> tuple[np.ndarray, np.ndarray]:
-        """(stiffness, damping) = (I w^2, 2 zeta I w) with I = `effective_inertia()` and w = 2 pi bandwidth."""
-        omega = 2.0 * np.pi * float(bandwidth_hz)
+        """(stiffness, damping) = (I w^2, 2 zeta I w) with I = `effective_inertia()` and w = 2 pi bandwidth
+        (default w = TRACKING_OMEGA_H / h)."""
+        omega = TRACKING_OMEGA_H / self.substep_dt if bandwidth_hz is None else 2.0 * np.pi * float(bandwidth_hz)
+        if not (np.isfinite(omega) and omega > 0):
+            raise ValueError(f"bandwidth_hz must be positive, got {bandwidth_hz!r}")
         inertia = self.effective_inertia()
         return inertia * omega**2, 2.0 * float(damping_ratio) * inertia * omega
 
@@ -740,7 +743,6 @@ class SetpointTracker:
             wp.capture_launch(self._graph)
         else:
             self._decision_step()
-            self._eager_steps += 1
             if self.use_graph:
                 # The first (eager) step has loaded every module; capture the same launches for later steps.
                 with wp.ScopedCapture(device=self.device) as capture:

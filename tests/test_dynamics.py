@@ -357,15 +357,30 @@ def test_graph_matches_eager(models):
             np.testing.assert_array_equal(x, y)
 
 
+def test_odd_substeps(models):
+    """An odd number of sub-steps (the state alternates between two buffers) and a coarse step: 5 per 0.1 s."""
+    tracker = SetpointTracker(models("iiwa7"), dt=DT, substeps=5)
+    shield = KinematicShield(robots.load("iiwa7").limits, DT)
+    rng = np.random.default_rng(9)
+    q, qd, qdd = IIWA_START[None].copy(), np.zeros((1, 7), np.float32), np.zeros((1, 7), np.float32)
+    tracker.reset(q)
+    for _ in range(10):
+        nxt = shield.next_acceleration(rng.uniform(-1, 1, q.shape).astype(np.float32), q, qd, qdd)
+        setpoints = shield.interpolate(q, qd, qdd, nxt, 5)
+        res = tracker.step(*setpoints)
+        assert np.degrees(np.abs(res.q - setpoints[0]).max()) < 1e-3
+        np.testing.assert_array_equal(tracker.state.joint_q.numpy(), res.q[0, -1])
+        q, qd, qdd = shield.step(q, qd, qdd, nxt)
+
+
 def test_default_gains_and_bad_input(models):
     model = models("iiwa7")
     tracker = SetpointTracker(model, dt=DT, substeps=SUBSTEPS, use_graph=False)
     inertia = tracker.effective_inertia()
-    omega = 2 * np.pi * 8.0
+    omega = 0.2 / H  # TRACKING_OMEGA_H: 7.6 Hz at 240 sub-steps per second
     np.testing.assert_allclose(tracker.stiffness, inertia * omega**2)
     np.testing.assert_allclose(tracker.damping, 2 * inertia * omega)
     assert np.all(inertia > 0)
-    assert omega * H < 0.25  # explicit drive well inside its stability region
     with pytest.raises(ValueError, match="q_set"):
         tracker.step(np.zeros((1, SUBSTEPS + 1, 7)), np.zeros((1, SUBSTEPS + 1, 7)), np.zeros((1, SUBSTEPS + 1, 7)))
     with pytest.raises(ValueError, match="substeps"):
