@@ -177,7 +177,14 @@ class Scene:
         self._geo_static = collision.geometry_arrays(self.capsules, list(self.boxes), list(self.floors),
                                                      self.pairs.without_moving(), self.device)
         self._buffers: dict = {}
-        self.model = self._build_newton_model()
+        self._model = None
+
+    @property
+    def model(self):
+        """The Newton model over all worlds (built on first use: distance checks and kinematic runs need none)."""
+        if self._model is None:
+            self._model = self._build_newton_model()
+        return self._model
 
     # ------------------------------------------------------------------------------------------------------
     def _build_newton_model(self):

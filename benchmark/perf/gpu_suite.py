@@ -32,7 +32,7 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--device", default="cuda")
     parser.add_argument("--out", type=Path, default=None)
-    parser.add_argument("--parts", default="kinematic,distance")
+    parser.add_argument("--parts", default="kinematic,distance,braking")
     args = parser.parse_args()
     wp.config.quiet = True
     from benchmark import machine
@@ -49,7 +49,7 @@ def main():
         print(f"kinematic: CUDA vs CPU float64 {report['kinematic_cuda_vs_cpu']:.2e}, float32 worst excess "
               f"{report['kinematic_float32_worst_excess']:.2e}", flush=True)
         for dtype in (np.float32, np.float64):
-            rows, _ = kinematic.run((1, 64, 4096, 65536, 262144, 1048576, 4194304), args.device, 0.1, dtype,
+            rows, _ = kinematic.run((1, 4096, 65536, 1048576, 4194304), args.device, 0.1, dtype,
                                     min_seconds=0.3, peer=False)
             report[f"kinematic_{np.dtype(dtype).name}"] = [r.__dict__ for r in rows]
             for r in rows:
@@ -60,12 +60,22 @@ def main():
 
         report["distance_cuda_vs_cpu_m"] = distances_same_on_cuda(args.device)
         print(f"distances: CUDA vs CPU {report['distance_cuda_vs_cpu_m']:.2e} m", flush=True)
-        for name in ("three_iiwas", "armar6", "one_iiwa"):
-            rows, counts = distance.run(name, (1, 64, 4096, 16384, 65536), 30, args.device, min_seconds=0.3)
+        for name in ("three_iiwas", "one_iiwa"):
+            rows, counts = distance.run(name, (1, 4096, 65536), 30, args.device, min_seconds=0.3)
             report[f"distance_{name}"] = {"pairs": counts, "rows": [r.__dict__ for r in rows]}
             for r in rows:
                 print(f"distance {name} W={r.worlds:>6} S=30: FK {r.fk_per_s:.3e} poses/s, pairs "
                       f"{r.pair_evaluations_per_s:.3e}/s, world-checks {r.world_checks_per_s:.3e}/s", flush=True)
+    if "braking" in parts:
+        from benchmark.perf import braking
+
+        for name in ("three_iiwas", "one_iiwa"):
+            rows = braking.run(name, (1, 4096, 16384, 65536), args.device, min_seconds=0.5)
+            report[f"braking_{name}"] = [r.__dict__ for r in rows]
+            for r in rows:
+                print(f"braking {name} W={r.worlds:>6}: {r.decisions_per_s:.3e} shielded decisions/s "
+                      f"({r.seconds_per_call * 1e3:.2f} ms per call, real-time ratio per world "
+                      f"{r.real_time_ratio:.2e})", flush=True)
     report["seconds"] = time.time() - start
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
