@@ -187,6 +187,41 @@ class Scene:
         return self._model
 
     # ------------------------------------------------------------------------------------------------------
+    SUBSTEPS = 24  # simulator sub-steps per 0.1 s decision (the setpoints are interpolated at these)
+
+    def reset_robots(self, q, worlds=None):
+        """Put the actual robots of the given worlds (default all) at rest at joint positions q (W, J)."""
+        if self.fidelity == "dynamic":
+            self.tracker.reset(q, worlds=None if worlds is None else _world_mask(worlds, self.num_worlds))
+
+    @property
+    def tracker(self):
+        """The dynamic fidelity's PD tracking on Newton's MuJoCo solver (scenes/dynamics.py), built on first use."""
+        if getattr(self, "_tracker", None) is None:
+            from scenes.dynamics import SetpointTracker
+
+            self._tracker = SetpointTracker(self.model, dt=0.1, substeps=self.SUBSTEPS)
+        return self._tracker
+
+    @property
+    def inverse_dynamics(self):
+        if getattr(self, "_inverse_dynamics", None) is None:
+            from scenes.dynamics import InverseDynamics
+
+            self._inverse_dynamics = InverseDynamics(self.model)
+        return self._inverse_dynamics
+
+    def track(self, q_set, qd_set, qdd_set):
+        """One decision step of the actual robots along setpoints (W, n, J) at t = dt k / n, k = 1..n (from
+        `KinematicShield.interpolate`): fidelity "dynamic" simulates PD drives in Newton's MuJoCo solver,
+        "kinematic" makes the actual state the setpoint. Returns (q, qd, torque), each (W, n, J): torque is what
+        the drives applied (dynamic) or the inverse dynamics of the setpoints (kinematic)."""
+        if self.fidelity == "dynamic":
+            step = self.tracker.step(q_set, qd_set, qdd_set)
+            return step.q, step.qd, step.torque
+        return q_set, qd_set, self.inverse_dynamics.torques(q_set, qd_set, qdd_set)
+
+    # ------------------------------------------------------------------------------------------------------
     def _build_newton_model(self):
         import newton
 
@@ -310,6 +345,12 @@ class Scene:
                 return out
         raise RuntimeError(f"{self.name}: no collision-free pose found for {int(need_wp.numpy().sum())} row(s) "
                            f"after {max_attempts * candidates} candidates each")
+
+
+def _world_mask(worlds, n: int) -> np.ndarray:
+    mask = np.zeros(n, bool)
+    mask[np.asarray(worlds)] = True
+    return mask
 
 
 def _transform(placement: Placement) -> wp.transform:
