@@ -336,3 +336,48 @@ def _repeat_candidates(arrays, candidates: int):
         wp.launch(kernel, dim=shape, inputs=[a, candidates], outputs=[b], device=a.device)
         out.append(b)
     return tuple(out)
+
+
+def sampling_tolerance(scene, dt: float = 0.1, checks_per_step: int = 3, poses: int = 2000, seed: int = 0) -> float:
+    """How far (m) a checked pair's distance can fall between two of the shield's samples, at most.
+
+    Between samples dt / checks apart, every pose is within dt / (2 checks) of a sampled one, and the distance
+    of a pair changes at most as fast as its two capsules' surface points move. A point on a capsule moves at
+    most sum_j |v_j| r_j, over the joints j that carry it, with r_j its largest distance from joint j's axis
+    (prismatic: 1). So the tolerance is dt / (2 checks) x max over pairs of the two capsules' speed bounds,
+    with |v_j| <= v_max_j and r_j maximised over `poses` random poses. It is a bound, loose by design; the
+    benchmark reports the closest distances actually reached beside it."""
+    from scenes.kinematics import PRISMATIC, REVOLUTE, link_transforms_reference
+
+    tree, caps = scene.tree, scene.capsules
+    rng = np.random.default_rng(seed)
+    low, high = scene.position_range()
+    q = np.zeros((poses, tree.num_q))
+    q[:, : scene.num_joints] = rng.uniform(low, high, (poses, scene.num_joints))
+    tf = link_transforms_reference(tree, q)
+    v_max = np.maximum(scene.limits.velocity_max, -scene.limits.velocity_min)
+    speed = np.zeros(len(caps.link))
+    for c, link in enumerate(caps.link):
+        if caps.moving[c]:
+            continue
+        ends = np.stack([tf[:, link, :3, :3] @ caps.p0[c] + tf[:, link, :3, 3],
+                         tf[:, link, :3, :3] @ caps.p1[c] + tf[:, link, :3, 3]], axis=1)  # (P, 2, 3)
+        node = link
+        while node >= 0:
+            col = tree.q_column[node]
+            if 0 <= col < scene.num_joints:
+                if tree.joint_type[node] == PRISMATIC:
+                    speed[c] += v_max[col]
+                elif tree.joint_type[node] == REVOLUTE:
+                    axis = tf[:, node, :3, :3] @ tree.axis[node]
+                    rel = ends - tf[:, node, None, :3, 3]
+                    off_axis = rel - (rel @ axis[:, :, None]) * axis[:, None, :]
+                    speed[c] += v_max[col] * (np.linalg.norm(off_axis, axis=-1).max() + caps.radius[c])
+            node = tree.parent[node]
+    pairs = scene.pairs
+    fastest = 0.0
+    for (i, j), cat in zip(pairs.capsule_capsule, pairs.capsule_capsule_category):
+        fastest = max(fastest, speed[i] + speed[j])
+    for i in np.concatenate([pairs.capsule_box[:, 0], pairs.capsule_floor[:, 0]]).astype(int):
+        fastest = max(fastest, speed[i])
+    return dt / (2 * checks_per_step) * fastest
