@@ -4,7 +4,7 @@ Before an action is executed, every world simulates it in the background, on set
 followed by a braking trajectory to standstill, sampled `checks_per_step` times per step. The rollout is safe if
 every sample keeps `safety_distance` to the checked pairs (self, static, and predicted moving obstacles), the
 robot comes to rest within `max_braking_time`, and, with `torque_check`, the inverse-dynamics torques of the
-setpoints stay within `torque_scale` x tau_max. Safe: the candidate is executed (and its braking trajectory is
+setpoints, sampled `torque_checks_per_step` times per step, stay within `torque_scale` x tau_max. Safe: the candidate is executed (and its braking trajectory is
 the backup from then on). Unsafe: the next step of the backup braking trajectory is executed instead (eq. 4.1).
 
 The braking trajectory is a feedback law of each joint's own state (the kinematic shield's braking step with the
@@ -53,10 +53,13 @@ def brake_step(p: float, v: float, a: float, brake: K.Joint, full: K.Joint, clip
 def _rollout_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
                     qdd: wp.array2d(dtype=wp.float32), candidate: wp.array2d(dtype=wp.float32),
                     candidates: int, full: wp.array(dtype=K.Joint), brake: wp.array(dtype=K.Joint), clip: int,
-                    steps: int, checks: int,
+                    steps: int, checks: int, torque_checks: int,
                     out_q: wp.array3d(dtype=wp.float32), out_qd: wp.array3d(dtype=wp.float32),
-                    out_qdd: wp.array3d(dtype=wp.float32), rest_step: wp.array(dtype=wp.int32)):
-    """Rollout r = world * candidates + c, joint j: samples at t = dt (k + i / checks), i = 1..checks, of step k."""
+                    out_qdd: wp.array3d(dtype=wp.float32), torque_q: wp.array3d(dtype=wp.float32),
+                    torque_qd: wp.array3d(dtype=wp.float32), torque_qdd: wp.array3d(dtype=wp.float32),
+                    rest_step: wp.array(dtype=wp.int32)):
+    """Rollout r = world * candidates + c, joint j: samples at t = dt (k + i / checks), i = 1..checks, of step k
+    for the distance checks, and likewise `torque_checks` per step for the torque check (0: none)."""
     r, j = wp.tid()
     w = r / candidates
     p = q[w, j]
@@ -75,6 +78,12 @@ def _rollout_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.flo
             out_q[r, s, j] = K.position_at(p, v, a, jerk, t)
             out_qd[r, s, j] = v + a * t + 0.5 * jerk * t * t
             out_qdd[r, s, j] = a + jerk * t
+        for i in range(torque_checks):
+            t = dt * float(i) / float(torque_checks)  # from the start of the step: torques jump with the jerk
+            s = k * torque_checks + i
+            torque_q[r, s, j] = K.position_at(p, v, a, jerk, t)
+            torque_qd[r, s, j] = v + a * t + 0.5 * jerk * t * t
+            torque_qdd[r, s, j] = a + jerk * t
         p_next = K.step_position(p, v, a, a1, dt)
         v = K.step_velocity(v, a, a1, dt)
         p = p_next
@@ -181,7 +190,8 @@ class BrakingShield:
 
     def __init__(self, scene, dt: float = 0.1, safety_distance: float = 0.01, checks_per_step: int = 3,
                  torque_check: bool = False, torque_scale: float = 1.0, brake_acceleration_scale: float = 1.0,
-                 brake_jerk_scale: float = 1.0, max_braking_time: float = 2.0, check_moving: bool = True):
+                 brake_jerk_scale: float = 1.0, max_braking_time: float = 2.0, check_moving: bool = True,
+                 torque_checks_per_step: int = 10):
         for name, value, ok in (("dt", dt, dt > 0), ("safety_distance", safety_distance, safety_distance >= 0),
                                 ("checks_per_step", checks_per_step, int(checks_per_step) == checks_per_step
                                  and checks_per_step >= 1),
@@ -195,6 +205,8 @@ class BrakingShield:
         self.safety_distance = float(safety_distance)
         self.checks_per_step = int(checks_per_step)
         self.torque_check = bool(torque_check)
+        # torques are smooth but peak between samples: checked at 100 Hz like the thesis' checks
+        self.torque_checks_per_step = int(torque_checks_per_step)
         self.torque_scale = float(torque_scale)
         self.max_braking_time = float(max_braking_time)
         self.check_moving = bool(check_moving)
@@ -236,10 +248,14 @@ class BrakingShield:
         cand2 = cand.reshape((rollouts, j))
         shape = (rollouts, self.samples, j)
         out_q, out_qd, out_qdd = (wp.empty(shape, dtype=wp.float32, device=self.device) for _ in range(3))
+        torque_checks = self.torque_checks_per_step if self.torque_check else 0
+        torque_shape = (rollouts, self.steps * torque_checks, j)
+        t_q, t_qd, t_qdd = (wp.empty(torque_shape, dtype=wp.float32, device=self.device) for _ in range(3))
         rest = wp.zeros(rollouts, dtype=wp.int32, device=self.device)
         wp.launch(_rollout_kernel, dim=(rollouts, j),
                   inputs=[q, qd, qdd, cand2, c, self._full, self._brake, self._clip, self.steps,
-                          self.checks_per_step], outputs=[out_q, out_qd, out_qdd, rest], device=self.device)
+                          self.checks_per_step, torque_checks], outputs=[out_q, out_qd, out_qdd, t_q, t_qd, t_qdd,
+                                                                         rest], device=self.device)
         moving = None
         human_q = None
         scene = self.scene
@@ -255,9 +271,10 @@ class BrakingShield:
                                valid_samples=valid).distance
         excess = wp.full(rollouts, -1.0, dtype=wp.float32, device=self.device)
         if self.torque_check:
-            tau = self._dynamics.torques(out_q, out_qd, out_qdd)
-            wp.launch(_torque_excess_kernel, dim=shape, inputs=[tau, self._tau_max, rest, self.checks_per_step,
-                                                                self.steps], outputs=[excess], device=self.device)
+            tau = self._dynamics.torques(t_q, t_qd, t_qdd)
+            wp.launch(_torque_excess_kernel, dim=torque_shape, inputs=[tau, self._tau_max, rest, torque_checks,
+                                                                       self.steps], outputs=[excess],
+                      device=self.device)
         safe = wp.empty(rollouts, dtype=wp.int32, device=self.device)
         reason, min_d, braking = (wp.empty(rollouts, dtype=t, device=self.device)
                                   for t in (wp.int32, wp.float32, wp.float32))
