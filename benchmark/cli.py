@@ -272,12 +272,16 @@ def velocity_max(
 
 @app.callback()
 def default_suite(ctx: typer.Context):
-    """Without a command: the default suite (kinematic shield throughput and Table 3.1) on the CPU."""
+    """Without a command: the default suite on the CPU (kinematic shield throughput, Table 3.1, the scenes, and
+    random agents with and without the braking shield, 64 episodes per row)."""
     if ctx.invoked_subcommand is not None:
         return
     console.rule("shieldbench default suite")
     perf_kinematic(worlds="1,64,4096", device="cpu", dt=0.1, dtype="float32", seconds=0.5, peer=True, out=None)
     velocity_max(trajectories=1000, seconds=5.0, rates="240,20", seed=0)
+    scene_table()
+    braking_stats(scenes_="one_iiwa,two_iiwas,three_iiwas,armar6", episodes=64, worlds=64, seed=0, device="cpu",
+                  out=None)
 
 
 if __name__ == "__main__":
