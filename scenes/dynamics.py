@@ -32,6 +32,8 @@ import dataclasses
 import numpy as np
 import warp as wp
 
+from scenes.arrays import ArrayKind, as_warp, hand_back
+
 # ------------------------------------------------------------------------------------------------------------
 # Tracking drive: per-joint stiffness kp = I w^2 and damping kd = 2 zeta I w, with I the smallest effective
 # inertia of the joint over reference poses and w = 2 pi x bandwidth, by default w = TRACKING_OMEGA_H / h. The drive
@@ -305,49 +307,6 @@ def _rnea_kernel(
 
 
 # ------------------------------------------------------------------------------------------------------------
-def _is_torch(x) -> bool:
-    return type(x).__module__.startswith("torch")
-
-
-def _as_warp(x, name: str, device, num_joints: int, ndim: int):
-    """`x` as a float32 Warp array on `device` with `ndim` dimensions (leading ones may be left out: they are
-    taken as 1) and how to hand results back (library, original shape)."""
-    if isinstance(x, wp.array):
-        kind = "warp"
-        if x.dtype != wp.float32:
-            raise ValueError(f"{name}: Warp array of dtype {x.dtype.__name__}, expected float32")
-        if x.device != device:
-            raise ValueError(f"{name}: Warp array on {x.device}, expected {device}")
-        arr = x
-    elif _is_torch(x):
-        import torch
-
-        kind = "torch"
-        arr = wp.from_torch(x.detach().to(device=str(device), dtype=torch.float32).contiguous())
-    else:
-        kind = "numpy"
-        a = np.asarray(x)
-        if not np.issubdtype(a.dtype, np.number):
-            raise ValueError(f"{name}: expected numbers, got an array of {a.dtype}")
-        arr = wp.array(np.ascontiguousarray(a, dtype=np.float32), dtype=wp.float32, device=device)
-    shape = tuple(arr.shape)
-    if not 1 <= arr.ndim <= ndim or shape[-1] != num_joints:
-        raise ValueError(f"{name}: expected up to {ndim} dimensions ending in {num_joints} joints, got {shape}")
-    arr = arr.reshape((1,) * (ndim - arr.ndim) + shape)
-    return arr, (kind, shape)
-
-
-def _hand_back(arr: wp.array, kind):
-    library, shape = kind
-    if shape is not None:
-        arr = arr.reshape(shape)
-    if library == "warp":
-        return arr
-    if library == "torch":
-        return wp.to_torch(arr)
-    return arr.numpy().copy()  # on the CPU, numpy() would share the (reused) buffer
-
-
 class InverseDynamics:
     """Batched inverse dynamics of one world of a fixed-base Newton model.
 
@@ -409,14 +368,14 @@ class InverseDynamics:
     def torques(self, q, qd, qdd):
         """tau = M(q) qdd + C(q, qd) qd + g(q) + D qd, of the shape of q: (W, S, J), (W, J) or (J,)."""
         J = self.num_joints
-        q, kind = _as_warp(q, "q", self.device, J, 3)
-        qd, _ = _as_warp(qd, "qd", self.device, J, 3)
-        qdd, _ = _as_warp(qdd, "qdd", self.device, J, 3)
+        q, kind = as_warp(q, "q", np.float32, self.device, J, 3)
+        qd, _ = as_warp(qd, "qd", np.float32, self.device, J, 3)
+        qdd, _ = as_warp(qdd, "qdd", np.float32, self.device, J, 3)
         if not (q.shape == qd.shape == qdd.shape):
             raise ValueError(f"q, qd, qdd: shapes {q.shape}, {qd.shape}, {qdd.shape} differ")
         tau = wp.empty(q.shape, dtype=wp.float32, device=self.device)
         self.launch(q, qd, qdd, tau)
-        return _hand_back(tau, kind)
+        return hand_back(tau, kind, copy=True)
 
     def gravity_torques(self, q):
         """g(q): the torques that hold the robot still at q (qd = qdd = 0)."""
@@ -706,10 +665,10 @@ class SetpointTracker:
         """Put the robots at q (W, J) with velocity qd and acceleration qdd (default 0), as setpoints and as
         state. `worlds`: optional boolean mask (W,) of the worlds to reset; the others keep their state."""
         W, J = self.num_worlds, self.num_joints
-        q, _ = _as_warp(q, "q", self.device, J, 2)
+        q, _ = as_warp(q, "q", np.float32, self.device, J, 2)
         zero = np.zeros((W, J), dtype=np.float32)
-        qd, _ = _as_warp(zero if qd is None else qd, "qd", self.device, J, 2)
-        qdd, _ = _as_warp(zero if qdd is None else qdd, "qdd", self.device, J, 2)
+        qd, _ = as_warp(zero if qd is None else qd, "qd", np.float32, self.device, J, 2)
+        qdd, _ = as_warp(zero if qdd is None else qdd, "qdd", np.float32, self.device, J, 2)
         for name, arr in (("q", q), ("qd", qd), ("qdd", qdd)):
             if arr.shape != (W, J):
                 raise ValueError(f"{name}: expected shape ({W}, {J}), got {tuple(arr.shape)}")
@@ -733,7 +692,7 @@ class SetpointTracker:
         W, n, J = self.num_worlds, self.substeps, self.num_joints
         kind = None
         for name, x, buf in zip(("q_set", "qd_set", "qdd_set"), (q_set, qd_set, qdd_set), self._setpoints):
-            arr, k = _as_warp(x, name, self.device, J, 3)
+            arr, k = as_warp(x, name, np.float32, self.device, J, 3)
             kind = kind or k
             if arr.shape != (W, n, J):
                 raise ValueError(f"{name}: expected shape ({W}, {n}, {J}), got {tuple(arr.shape)}")
@@ -748,7 +707,8 @@ class SetpointTracker:
                 with wp.ScopedCapture(device=self.device) as capture:
                     self._decision_step()
                 self._graph = capture.graph
-        return TrackingStep(*(_hand_back(a, (kind[0], None)) for a in (self._q_out, self._qd_out, self._torque)))
+        kind = ArrayKind(kind.library, 0)
+        return TrackingStep(*(hand_back(a, kind, copy=True) for a in (self._q_out, self._qd_out, self._torque)))
 
     def _decision_step(self):
         W, n, J = self.num_worlds, self.substeps, self.num_joints

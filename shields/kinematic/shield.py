@@ -13,7 +13,7 @@ import numpy as np
 import warp as wp
 
 from robots.spec import JointLimits
-from shields.arrays import as_warp, hand_back, warp_scalar
+from scenes.arrays import as_warp, hand_back, warp_scalar
 from shields.kinematic.kernels import STATUS_NAN_ACTION, STATUS_UNSAFE_STATE, kernels_for
 
 
