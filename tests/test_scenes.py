@@ -62,19 +62,17 @@ def test_fk_matches_newton(built, name):
     body = state.body_q.numpy().reshape(3, -1, 7)
     ours = link_transforms_reference(s.tree, q)
     labels = s.model.body_label[: body.shape[1]]
-    # bodies come robot by robot in Newton's world; match each robot's block by link name
+    # Newton numbers the bodies of a world robot by robot; match each robot's block to our links by name
     offset = 0
     for agent in s.agents:
-        names = [lab.split("/", 1)[1] for lab in labels[offset:offset + len(labels)]]
-        block = [i for i in range(len(labels)) if offset <= i]
         count = sum(1 for n in s.tree.link_names if n.startswith(agent.name + "/"))
         for b in range(offset, offset + count):
-            link = s.tree.index(f"{agent.name}/{names[b - offset]}")
+            link = s.tree.index(f"{agent.name}/{labels[b].split('/', 1)[1]}")
             np.testing.assert_allclose(body[:, b, :3], ours[:, link, :3, 3], atol=2e-5)
             rot = Rotation.from_quat(body[:, b, 3:]).as_matrix()
             np.testing.assert_allclose(rot, ours[:, link, :3, :3], atol=2e-5)
         offset += count
-        del block
+    assert offset == body.shape[1]
 
 
 def _coal_capsule(p0, p1, radius):
