@@ -66,6 +66,13 @@ def _pack_poses_kernel(q: wp.array3d(dtype=wp.float32), human_q: wp.array3d(dtyp
 
 
 @wp.kernel
+def _tips_kernel(links: wp.array2d(dtype=wp.transform), tip_links: wp.array(dtype=wp.int32),
+                 offsets: wp.array(dtype=wp.vec3), out: wp.array2d(dtype=wp.vec3)):
+    pose, t = wp.tid()
+    out[pose, t] = wp.transform_point(links[pose, tip_links[t]], offsets[t])
+
+
+@wp.kernel
 def _random_poses_kernel(seed: int, attempt: int, low: wp.array(dtype=wp.float32),
                          high: wp.array(dtype=wp.float32), out: wp.array3d(dtype=wp.float32)):
     """Uniform joint positions per (world, candidate): out has shape (W, K, J)."""
@@ -313,6 +320,31 @@ class Scene:
         self.distances(q, human_q, include_moving=include_moving)
         w, s, c = q.shape[0], q.shape[1], len(self.capsules.link)
         return self._buffers["p0"].reshape((w, s, c)), self._buffers["p1"].reshape((w, s, c))
+
+    @property
+    def tips(self) -> list[tuple[str, int, tuple]]:
+        """The target-reaching points, one per arm, in order: (agent, link index in the tree, offset)."""
+        out = []
+        for a in self.agents:
+            for link, offset in zip(a.robot.tip_links, a.robot.tip_offsets):
+                out.append((a.name, self.tree.index(f"{a.name}/{link}"), offset))
+        return out
+
+    def tip_positions(self, q, human_q=None) -> wp.array:
+        """World positions of the tips for poses q (W, S, J): (W, S, T, 3) as a float32 array."""
+        q = _as_poses(q, self.num_joints, self.device, "q")
+        self.capsule_positions(q, human_q, include_moving=human_q is not None)
+        w, s = q.shape[0], q.shape[1]
+        tips = self.tips
+        if "tip_links" not in self._buffers:
+            self._buffers["tip_links"] = wp.array(np.array([t[1] for t in tips], np.int32), device=self.device)
+            self._buffers["tip_offsets"] = wp.array(np.array([t[2] for t in tips], np.float32), dtype=wp.vec3,
+                                                    device=self.device)
+        out = wp.empty((w * s, len(tips)), dtype=wp.vec3, device=self.device)
+        wp.launch(_tips_kernel, dim=(w * s, len(tips)), inputs=[self._buffers["links"], self._buffers["tip_links"],
+                                                                self._buffers["tip_offsets"]], outputs=[out],
+                  device=self.device)
+        return out.reshape((w, s, len(tips)))
 
     # ------------------------------------------------------------------------------------------------------
     def position_range(self) -> tuple[np.ndarray, np.ndarray]:
