@@ -144,6 +144,31 @@ def perf_braking(
                                    "peer": peer_result, "rows": [r.__dict__ for r in rows]}, indent=2))
 
 
+@perf_app.command("env")
+def perf_env(
+    scene: str = typer.Option("one_iiwa", help="scene name"),
+    shield: str = typer.Option("kinematic", help="shield name: none, kinematic, braking"),
+    worlds: str = typer.Option("1,64,4096", help="comma-separated world counts"),
+    device: str = typer.Option("cpu", help="Warp device"),
+    task: str = typer.Option("reach", help="reach or velocity"),
+    fidelity: str = typer.Option("kinematic", help="kinematic or dynamic"),
+    seconds: float = typer.Option(1.0, help="minimum timed seconds per measurement"),
+):
+    """Environment steps per second, without and with policy inference."""
+    from benchmark import machine
+    from benchmark.perf import env as perf
+
+    _check_scene(scene)
+    rows = perf.run(scene, shield, _ints(worlds), device, seconds, task, fidelity)
+    table = Table(title=f"Environment {scene}, task {task}, shield {shield}, fidelity {fidelity}\n"
+                        f"{machine.describe(device)}")
+    for col in ("worlds", "steps/s", "steps/s +inference"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(str(r.worlds), f"{r.steps_per_s:.3g}", f"{r.steps_per_s_with_inference:.3g}")
+    console.print(table)
+
+
 def _check_scene(name: str):
     import scenes
 
