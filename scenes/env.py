@@ -138,6 +138,31 @@ def _velocity_reward_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtyp
     reward[w] = r
 
 
+COLLISION_PENALTY = 1.0  # soft penalty per collision (reach task)
+
+
+@wp.kernel
+def _reach_penalty_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
+                          p_mid: wp.array(dtype=wp.float32), p_scale: wp.array(dtype=wp.float32),
+                          v_scale: wp.array(dtype=wp.float32), terminated: wp.array(dtype=wp.int32), penalty: int,
+                          reward: wp.array(dtype=wp.float32)):
+    """The penalty baselines on the reach task: soft (limits beyond 50 %, collisions) or hard (-1)."""
+    w = wp.tid()
+    n = q.shape[1]
+    soft = float(0.0)
+    violated = terminated[w]
+    for j in range(n):
+        v = wp.abs(qd[w, j] * v_scale[j])
+        p = wp.abs((q[w, j] - p_mid[j]) * p_scale[j])
+        soft += wp.max(v - 0.5, 0.0) / 0.5 + wp.max(p - 0.5, 0.0) / 0.5
+        if v > 1.0 or p > 1.0:
+            violated = 1
+    if penalty == 1:
+        reward[w] = reward[w] - soft / float(n) - COLLISION_PENALTY * float(terminated[w])
+    elif penalty == 2 and violated == 1:
+        reward[w] = -1.0
+
+
 @wp.kernel
 def _pick_substeps_kernel(q: wp.array3d(dtype=wp.float32), every: int, out: wp.array3d(dtype=wp.float32)):
     w, s, j = wp.tid()
@@ -196,7 +221,7 @@ class BatchedEnv:
         if not (episode_seconds > 0 and dt > 0):
             raise ValueError("episode_seconds and dt must be positive")
         self.scene, self.shield, self.task, self.targets_mode = scene, shield, task, targets
-        self.penalty = penalty
+        self.penalty = penalty if penalty is not None else getattr(shield, "penalty", None)
         self.dt = float(dt)
         self.device = scene.device
         self.num_worlds = scene.num_worlds
@@ -384,6 +409,10 @@ class BatchedEnv:
                           self._p_lo, self._p_hi, self._v_max, self.max_episode_steps],
                   outputs=[self.steps, self.closest, self.adjusted_count, self.collided, self.torque_bad,
                            self.kin_bad, terminated, truncated], device=self.device)
+        if self.task == "reach" and self.penalty is not None:
+            wp.launch(_reach_penalty_kernel, dim=W,
+                      inputs=[self.q, self.qd, self._p_mid, self._p_scale, self._v_scale, terminated,
+                              PENALTIES.index(self.penalty)], outputs=[reward], device=self.device)
         # bookkeeping on the host: new targets, finished episodes, resets
         reward_np, term, trunc = reward.numpy().copy(), terminated.numpy().copy(), truncated.numpy().copy()
         self.reward_sum += reward_np

@@ -40,7 +40,23 @@ def _none(scene, dt=0.1, **options):
     return NoShield(scene, dt=dt)
 
 
-SHIELDS = {"none": _none, "kinematic": lambda scene, dt=0.1, **o: KinematicOnly(scene, dt), "braking": _braking}
+def _qp(scene, dt=0.1, **options):
+    from baselines.qp import QPSafetyLayer
+
+    return QPSafetyLayer(scene, dt=dt, **options)
+
+
+def _penalty(kind):
+    def build(scene, dt=0.1, **options):
+        from baselines.penalties import HardPenalty, SoftPenalty
+
+        return (SoftPenalty if kind == "soft" else HardPenalty)(scene, dt=dt)
+
+    return build
+
+
+SHIELDS = {"none": _none, "kinematic": lambda scene, dt=0.1, **o: KinematicOnly(scene, dt), "qp": _qp,
+           "braking": _braking, "penalty_soft": _penalty("soft"), "penalty_hard": _penalty("hard")}
 
 
 def make_shield(name: str, scene, dt: float = 0.1, **options):
