@@ -295,18 +295,116 @@ def velocity_max(
     console.print(table)
 
 
+SUITE_SCENES = "one_iiwa,two_iiwas,three_iiwas,armar6"
+SUITE_SHIELDS = "none,kinematic,qp,braking"
+SUITE_POLICIES = "random,scripted_reach"
+
+
+def _names(text: str, valid, what: str) -> list[str]:
+    names = [x for x in text.split(",") if x]
+    for n in names:
+        if n not in valid:
+            raise typer.BadParameter(f"unknown {what} {n!r}; valid: {', '.join(valid)}")
+    return names
+
+
+@app.command("run")
+def run_cmd(
+    scene: str = typer.Option(SUITE_SCENES, help="comma-separated scenes"),
+    shield: str = typer.Option(SUITE_SHIELDS, help="comma-separated shields"),
+    policy: str = typer.Option(SUITE_POLICIES, help="comma-separated policies: random, scripted_reach"),
+    task: str = typer.Option("reach", help="reach or velocity"),
+    targets: str = typer.Option("single", help="single, alternating or simultaneous"),
+    episodes: int = typer.Option(100, min=1, help="episodes per row"),
+    seeds: str = typer.Option("0,1,2", help="comma-separated seeds: one row each"),
+    worlds: int = typer.Option(50, min=1, help="worlds run in parallel"),
+    device: str = typer.Option("cpu"),
+    fidelity: str = typer.Option("kinematic", help="kinematic or dynamic"),
+    out: Path = typer.Option(Path("results"), help="directory of the <scene>.csv files"),
+    resume: bool = typer.Option(True, help="skip rows already in the CSV (same configuration and seed)"),
+):
+    """Run episodes and append one row per (scene, task, targets, shield, policy, seed) to OUT/<scene>.csv."""
+    import scenes
+    from benchmark import runner
+    from scenes.policies import POLICIES
+    from shields.registry import SHIELDS
+
+    scene_list = _names(scene, scenes.names(), "scene")
+    shield_list = _names(shield, SHIELDS, "shield")
+    policy_list = _names(policy, POLICIES, "policy")
+    seed_list = [int(s) for s in seeds.split(",") if s.strip()]
+    configs = [runner.RunConfig(scene=s, shield=sh, policy=p, task=task, targets=targets, episodes=episodes,
+                                worlds=worlds, device=device, fidelity=fidelity)
+               for s in scene_list for sh in shield_list for p in policy_list]
+    with _progress() as progress:
+        overall = progress.add_task("rows", total=len(configs) * len(seed_list))
+        current = {}
+
+        def tick(cfg, seed, done, total):
+            key = (cfg, seed)
+            if key not in current:
+                current[key] = progress.add_task(f"{cfg.scene} {cfg.shield} {cfg.policy} seed {seed}", total=total)
+            progress.update(current[key], completed=done)
+
+        for cfg in configs:
+            written = runner.run(cfg, seed_list, out, resume=resume, progress=tick)
+            progress.update(overall, advance=len(seed_list))
+            for row in written:
+                console.print(f"{row['scene']} {row['shield']} {row['policy']} seed {row['seed']}: "
+                              f"{row['targets_per_second']:.2f} targets/s, collisions {row['collision_any']:.0%}, "
+                              f"adjustment {row['adjustment_rate']:.1%}")
+    leaderboard_cmd(scene=None, out=out)
+
+
+@app.command("leaderboard")
+def leaderboard_cmd(
+    scene: str = typer.Option(None, help="one scene (default: all CSVs in OUT)"),
+    out: Path = typer.Option(Path("results"), help="directory of the <scene>.csv files"),
+):
+    """The leaderboard: mean and 95 % confidence interval over seeds, from the CSVs."""
+    from benchmark import runner
+
+    try:
+        table = runner.leaderboard(runner.load_all(out, scene))
+    except ValueError as err:
+        raise typer.BadParameter(str(err)) from None
+    if not table:
+        console.print(f"no results in {out}")
+        return
+    view = Table(title=f"Leaderboard ({out}): mean +- 95 % CI over seeds")
+    for col in ("scene", "shield", "policy", "seeds", "episodes", "targets/s", "collisions", "adjustment",
+                "closest (cm)", "kin. violations", "real-time"):
+        view.add_column(col, justify="right")
+    ci = lambda e, k, f="{:.2f}": (f.format(e[k]) + ("" if not np.isfinite(e[k + "_ci"])  # noqa: E731
+                                                     else " +- " + f.format(e[k + "_ci"])))
+    for e in table:
+        view.add_row(e["scene"], e["shield"], e["policy"], str(e["seeds"]), str(e["episodes"]),
+                     ci(e, "targets_per_second"), ci(e, "collision_any", "{:.0%}"), ci(e, "adjustment_rate", "{:.1%}"),
+                     f"{e['closest_distance'] * 100:.2f}", f"{e['kinematic_violation_rate']:.1%}",
+                     f"{e['real_time_ratio']:.2%}")
+    console.print(view)
+
+
+@app.command("plot")
+def plot_cmd(out: Path = typer.Option(Path("results"), help="directory of the <scene>.csv files")):
+    """PNG figures of the leaderboard (OUT/plots/leaderboard.png)."""
+    from benchmark import plots, runner
+
+    table = runner.leaderboard(runner.load_all(out))
+    for path in plots.plot_leaderboard(table, Path(out) / "plots"):
+        console.print(f"wrote {path}")
+
+
 @app.callback()
 def default_suite(ctx: typer.Context):
-    """Without a command: the default suite on the CPU (kinematic shield throughput, Table 3.1, the scenes, and
-    random agents with and without the braking shield, 64 episodes per row)."""
+    """Without a command: the default suite on the CPU: the static scenes x shields {none, kinematic, qp, braking}
+    x policies {random, scripted_reach} (16 episodes of 8 s per row, results/suite/), then the leaderboard."""
     if ctx.invoked_subcommand is not None:
         return
     console.rule("shieldbench default suite")
-    perf_kinematic(worlds="1,64,4096", device="cpu", dt=0.1, dtype="float32", seconds=0.5, peer=True, out=None)
-    velocity_max(trajectories=1000, seconds=5.0, rates="240,20", seed=0)
-    scene_table()
-    braking_stats(scenes_="one_iiwa,two_iiwas,three_iiwas,armar6", episodes=64, worlds=64, seed=0, device="cpu",
-                  out=None)
+    run_cmd(scene=SUITE_SCENES, shield=SUITE_SHIELDS, policy=SUITE_POLICIES, task="reach", targets="single",
+            episodes=16, seeds="0", worlds=16, device="cpu", fidelity="kinematic", out=Path("results/suite"),
+            resume=False)
 
 
 if __name__ == "__main__":

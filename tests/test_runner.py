@@ -1,0 +1,91 @@
+"""The benchmark runner: rows, resume, atomic writes, leaderboard, plots, bad input."""
+
+import csv
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from benchmark import runner
+from benchmark.cli import app
+
+
+def _cfg(**kw):
+    base = dict(scene="one_iiwa", shield="braking", policy="random", episodes=4, worlds=4, episode_seconds=1.0)
+    return runner.RunConfig(**(base | kw))
+
+
+def test_rows_are_reproducible_and_carry_provenance(tmp_path):
+    a = runner.run_row(_cfg(), seed=3)
+    b = runner.run_row(_cfg(), seed=3)
+    for key in runner.METRICS:
+        if key != "real_time_ratio":
+            assert (a[key] == b[key]) or (np.isnan(a[key]) and np.isnan(b[key])), key
+    assert a["episodes"] == 4 and a["collision_any"] == 0.0
+    assert a["config_hash"] == _cfg().hash() != _cfg(shield="kinematic").hash()
+    assert a["commit"] and a["version"] and a["date"] and a["device"] == "cpu"
+
+
+def test_resume_skips_finished_rows_and_interruption_keeps_them(tmp_path, monkeypatch):
+    cfg = _cfg()
+    runner.run(cfg, [0], tmp_path)
+    calls = []
+    real = runner.run_row
+
+    def failing(cfg, seed, progress=None):
+        calls.append(seed)
+        if seed == 2:
+            raise KeyboardInterrupt  # interrupted in the middle of the run
+        return real(cfg, seed, progress)
+
+    monkeypatch.setattr(runner, "run_row", failing)
+    with pytest.raises(KeyboardInterrupt):
+        runner.run(cfg, [0, 1, 2], tmp_path)
+    assert calls == [1, 2]  # seed 0 was skipped
+    rows = runner.read_rows(tmp_path / "one_iiwa.csv")
+    assert [r["seed"] for r in rows] == [0, 1]  # every finished row kept, nothing half-written
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_leaderboard_confidence_intervals(tmp_path):
+    cfg = _cfg(shield="kinematic")
+    runner.run(cfg, [0, 1, 2], tmp_path)
+    table = runner.leaderboard(runner.load_all(tmp_path))
+    assert len(table) == 1 and table[0]["seeds"] == 3 and table[0]["episodes"] == 12
+    rows = runner.read_rows(tmp_path / "one_iiwa.csv")
+    values = [r["collision_any"] for r in rows]
+    assert table[0]["collision_any"] == pytest.approx(np.mean(values))
+    from benchmark import plots
+
+    (path,) = plots.plot_leaderboard(table, tmp_path / "plots")
+    assert path.stat().st_size > 10_000
+
+
+def test_malformed_csv_is_a_clear_error(tmp_path):
+    path = tmp_path / "one_iiwa.csv"
+    path.write_text("scene,shield\none_iiwa,braking\n")
+    with pytest.raises(ValueError, match="not a shieldbench results file"):
+        runner.read_rows(path)
+    runner.run(_cfg(), [0], tmp_path / "ok")
+    good = tmp_path / "ok" / "one_iiwa.csv"
+    text = good.read_text().splitlines()
+    text.append(text[-1].rsplit(",", 3)[0])  # a truncated line
+    good.write_text("\n".join(text) + "\n")
+    with pytest.raises(ValueError, match=r"line 3: wrong number of fields"):
+        runner.read_rows(good)
+    result = CliRunner().invoke(app, ["leaderboard", "--out", str(tmp_path / "ok")])
+    assert result.exit_code != 0 and "wrong number of fields" in result.output
+
+
+def test_cli_run_and_unknown_names(tmp_path):
+    result = CliRunner().invoke(app, ["run", "--scene", "one_iiwa", "--shield", "kinematic", "--policy",
+                                      "scripted_reach", "--episodes", "2", "--seeds", "0", "--worlds", "2",
+                                      "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    with (tmp_path / "one_iiwa.csv").open() as f:
+        assert len(list(csv.DictReader(f))) == 1
+    assert "Leaderboard" in result.output
+    result = CliRunner().invoke(app, ["run", "--shield", "teleport"])
+    assert result.exit_code != 0 and "unknown shield 'teleport'" in result.output
+    result = CliRunner().invoke(app, ["run", "--scene", "moon"])
+    assert result.exit_code != 0 and "unknown scene 'moon'" in result.output
