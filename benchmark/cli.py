@@ -360,6 +360,7 @@ def run_cmd(
 def leaderboard_cmd(
     scene: str = typer.Option(None, help="one scene (default: all CSVs in OUT)"),
     out: Path = typer.Option(Path("results"), help="directory of the <scene>.csv files"),
+    markdown: Path = typer.Option(None, help="also write the table as Markdown to this file"),
 ):
     """The leaderboard: mean and 95 % confidence interval over seeds, from the CSVs."""
     from benchmark import runner
@@ -371,6 +372,8 @@ def leaderboard_cmd(
     if not table:
         console.print(f"no results in {out}")
         return
+    if markdown is not None:
+        markdown.write_text(_markdown_leaderboard(table))
     view = Table(title=f"Leaderboard ({out}): mean +- 95 % CI over seeds")
     for col in ("scene", "shield", "policy", "seeds", "episodes", "targets/s", "collisions", "adjustment",
                 "closest (cm)", "kin. violations", "real-time"):
@@ -383,6 +386,21 @@ def leaderboard_cmd(
                      f"{e['closest_distance'] * 100:.2f}", f"{e['kinematic_violation_rate']:.1%}",
                      f"{e['real_time_ratio']:.2%}")
     console.print(view)
+
+
+def _markdown_leaderboard(table) -> str:
+    def ci(e, k, f):
+        half = e[k + "_ci"]
+        return f.format(e[k]) + ("" if not np.isfinite(half) else " ± " + f.format(half))
+
+    lines = ["| scene | shield | policy | episodes | target points/s | episodes with collision | adjustment rate |"
+             " closest distance | kinematic violations |", "|" + " --- |" * 9]
+    for e in table:
+        lines.append(f"| {e['scene']} | {e['shield']} | {e['policy']} | {e['episodes']} | "
+                     f"{ci(e, 'targets_per_second', '{:.2f}')} | {ci(e, 'collision_any', '{:.0%}')} | "
+                     f"{ci(e, 'adjustment_rate', '{:.1%}')} | {e['closest_distance'] * 100:.2f} cm | "
+                     f"{e['kinematic_violation_rate']:.1%} |")
+    return "\n".join(lines) + "\n"
 
 
 @app.command("plot")
