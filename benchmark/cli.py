@@ -416,12 +416,12 @@ def plot_cmd(out: Path = typer.Option(Path("results"), help="directory of the <s
 @app.callback()
 def default_suite(ctx: typer.Context):
     """Without a command: the default suite on the CPU: the static scenes x shields {none, kinematic, qp, braking}
-    x policies {random, scripted_reach} (16 episodes of 8 s per row, results/suite/), then the leaderboard."""
+    x policies {random, scripted_reach} (32 episodes of 8 s per row, results/suite/), then the leaderboard."""
     if ctx.invoked_subcommand is not None:
         return
     console.rule("shieldbench default suite")
     run_cmd(scene=SUITE_SCENES, shield=SUITE_SHIELDS, policy=SUITE_POLICIES, task="reach", targets="single",
-            episodes=16, seeds="0", worlds=16, device="cpu", fidelity="kinematic", out=Path("results/suite"),
+            episodes=32, seeds="0", worlds=32, device="cpu", fidelity="kinematic", out=Path("results/suite"),
             resume=False)
 
 
