@@ -353,7 +353,7 @@ def run_cmd(
                 console.print(f"{row['scene']} {row['shield']} {row['policy']} seed {row['seed']}: "
                               f"{row['targets_per_second']:.2f} targets/s, collisions {row['collision_any']:.0%}, "
                               f"adjustment {row['adjustment_rate']:.1%}")
-    leaderboard_cmd(scene=None, out=out)
+    leaderboard_cmd(scene=None, out=out, markdown=None)
 
 
 @app.command("leaderboard")
