@@ -420,6 +420,8 @@ def default_suite(ctx: typer.Context):
     if ctx.invoked_subcommand is not None:
         return
     console.rule("shieldbench default suite")
+    for old in Path("results/suite").glob("*.csv"):
+        old.unlink()  # the suite's own scratch directory: a fresh table every time
     run_cmd(scene=SUITE_SCENES, shield=SUITE_SHIELDS, policy=SUITE_POLICIES, task="reach", targets="single",
             episodes=32, seeds="0", worlds=32, device="cpu", fidelity="kinematic", out=Path("results/suite"),
             resume=False)

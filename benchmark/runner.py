@@ -192,15 +192,17 @@ def run(cfg: RunConfig, seeds, out_dir: Path, resume: bool = True, progress=None
 # ----------------------------------------------------------------------------------------------------------------
 
 def leaderboard(rows: list[dict]) -> list[dict]:
-    """Per (scene, task, targets, shield, policy): mean and 95 % confidence half-width over seeds of each metric."""
+    """Per configuration (scene, task, targets, shield, policy and the rest of the config hash): mean and 95 %
+    confidence half-width over seeds of each metric."""
     from scipy import stats
 
     groups: dict[tuple, list] = {}
     for r in rows:
-        groups.setdefault((r["scene"], r["task"], r["targets"], r["shield"], r["policy"]), []).append(r)
+        groups.setdefault((r["scene"], r["task"], r["targets"], r["shield"], r["policy"], r["config_hash"]),
+                          []).append(r)
     table = []
     for key, group in sorted(groups.items()):
-        entry = dict(zip(("scene", "task", "targets", "shield", "policy"), key))
+        entry = dict(zip(("scene", "task", "targets", "shield", "policy", "config_hash"), key))
         entry["seeds"] = len(group)
         entry["episodes"] = sum(r["episodes"] for r in group)
         for m in METRICS:
