@@ -10,12 +10,14 @@ same rollouts, one world after another on one CPU core.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import time
 
 import numpy as np
 import warp as wp
 
 import scenes
+from benchmark.perf.timing import seconds_per_call
 from shields.braking import BrakingShield
 
 
@@ -48,17 +50,8 @@ def run(scene_name: str, worlds=(1, 64, 4096), device: str = "cpu", min_seconds:
         shield = BrakingShield(scene, **shield_options)
         q, qd, qdd = _states(scene, shield, rng)
         actions = [wp.array(rng.uniform(-1, 1, q.shape).astype(np.float32), device=device) for _ in range(4)]
-        shield.filter((q, qd, qdd), actions[0])
-        wp.synchronize()
-        calls, start = 0, time.perf_counter()
-        while True:
-            shield.filter((q, qd, qdd), actions[calls % 4])
-            calls += 1
-            wp.synchronize()
-            elapsed = time.perf_counter() - start
-            if elapsed >= min_seconds and calls >= 3:
-                break
-        per_call = elapsed / calls
+        calls = itertools.count()
+        per_call = seconds_per_call(lambda: shield.filter((q, qd, qdd), actions[next(calls) % 4]), min_seconds)
         rows.append(Row(w, w / per_call, per_call, per_call / w / shield.dt))
     return rows
 

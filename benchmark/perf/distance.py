@@ -10,12 +10,11 @@ checked, FK and all pairs, per second).
 from __future__ import annotations
 
 import dataclasses
-import time
-
 import numpy as np
 import warp as wp
 
 import scenes
+from benchmark.perf.timing import seconds_per_call
 from scenes import collision
 
 
@@ -27,19 +26,6 @@ class Row:
     fk_per_s: float
     pair_evaluations_per_s: float
     world_checks_per_s: float
-
-
-def _seconds(fn, min_seconds: float) -> float:
-    fn()
-    wp.synchronize()
-    reps, start = 0, time.perf_counter()
-    while True:
-        fn()
-        reps += 1
-        wp.synchronize()
-        elapsed = time.perf_counter() - start
-        if elapsed >= min_seconds and reps >= 3:
-            return elapsed / reps
 
 
 def run(scene_name: str, worlds=(1, 64, 4096), samples: int = 30, device: str = "cpu", min_seconds: float = 0.5,
@@ -72,8 +58,8 @@ def run(scene_name: str, worlds=(1, 64, 4096), samples: int = 30, device: str = 
             wp.launch(collision.min_distances_kernel, dim=n, inputs=[geo, p0, p1, m0, m0, mr, samples, every],
                       outputs=[dist, pair], device=device)
 
-        t_fk = _seconds(fk, min_seconds)
-        t_pairs = _seconds(pairs, min_seconds)
-        t_all = _seconds(lambda: scene.distances(q, include_moving=False), min_seconds)
+        t_fk = seconds_per_call(fk, min_seconds)
+        t_pairs = seconds_per_call(pairs, min_seconds)
+        t_all = seconds_per_call(lambda: scene.distances(q, include_moving=False), min_seconds)
         rows.append(Row(w, samples, num_pairs, n / t_fk, n * num_pairs / t_pairs, w / t_all))
     return rows, scene.pair_counts()

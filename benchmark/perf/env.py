@@ -8,12 +8,13 @@ loop, as in training.
 from __future__ import annotations
 
 import dataclasses
-import time
+import itertools
 
 import torch
 import warp as wp
 
 import scenes
+from benchmark.perf.timing import seconds_per_call
 
 
 @dataclasses.dataclass
@@ -39,25 +40,14 @@ def run(scene: str, shield: str, worlds=(1, 64, 4096), device: str = "cpu", min_
         policy = _policy(env.observation_size, env.num_actions, tdev)
         actions = [torch.rand((w, env.num_actions), device=tdev) * 2 - 1 for _ in range(4)]
 
-        def timed(step) -> float:
-            step(0)
-            wp.synchronize()
-            n, start = 0, time.perf_counter()
-            while True:
-                step(n)
-                n += 1
-                wp.synchronize()
-                elapsed = time.perf_counter() - start
-                if elapsed >= min_seconds and n >= 3:
-                    return w * n / elapsed
-
-        plain = timed(lambda n: env.step(actions[n % 4]))
+        calls = itertools.count()
+        plain = w / seconds_per_call(lambda: env.step(actions[next(calls) % 4]), min_seconds)
         state = {"obs": obs}
 
-        def with_policy(n):
+        def with_policy():
             with torch.no_grad():
                 a = policy(wp.to_torch(state["obs"]))
             state["obs"] = env.step(a)[0]
 
-        rows.append(Row(w, plain, timed(with_policy)))
+        rows.append(Row(w, plain, w / seconds_per_call(with_policy, min_seconds)))
     return rows

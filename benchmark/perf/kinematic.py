@@ -15,6 +15,7 @@ import numpy as np
 import warp as wp
 
 import robots
+from benchmark.perf.timing import seconds_per_call
 from shields.kinematic import KinematicShield
 
 
@@ -42,19 +43,6 @@ def trajectory_states(limits, dt: float, count: int, seed: int = 0):
         if k % steps_between == 0 and k * dt >= 0.5:
             snaps.append((q.copy(), qd.copy(), qdd.copy()))
     return tuple(np.concatenate([s[i] for s in snaps])[:count] for i in range(3))
-
-
-def _time(fn, min_seconds: float) -> float:
-    fn()  # warm-up (compiles on first use)
-    wp.synchronize()
-    reps, start = 0, time.perf_counter()
-    while True:
-        fn()
-        reps += 1
-        wp.synchronize()
-        elapsed = time.perf_counter() - start
-        if elapsed >= min_seconds and reps >= 3:
-            return elapsed / reps
 
 
 def klimits_rate(limits, states, dt: float, calls: int = 3000) -> float | None:
@@ -89,7 +77,7 @@ def run(worlds=(1, 64, 4096, 65536), device: str = "cpu", dt: float = 0.1, dtype
     for w in worlds:
         reps = -(-w // base[0].shape[0])
         p, v, a = (wp.array(np.tile(x, (reps, 1))[:w].astype(dtype), device=device) for x in base)
-        seconds = _time(lambda: shield.bounds(p, v, a), min_seconds)
+        seconds = seconds_per_call(lambda: shield.bounds(p, v, a), min_seconds)
         rate = w * limits.num_joints / seconds
         rows.append(Row(w, rate, seconds, None if peer_rate is None else rate / peer_rate))
     return rows, peer_rate
