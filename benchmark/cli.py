@@ -247,6 +247,38 @@ def braking_stats(
         out.write_text(json.dumps({"episodes": episodes, "seed": seed, "rows": results}, indent=2))
 
 
+@app.command("record")
+def record(
+    scene: str = typer.Option(..., help="scene name"),
+    out: Path = typer.Option(..., help="GIF file to write"),
+    shield: str = typer.Option("braking", help="shield name"),
+    policy: str = typer.Option("scripted_reach", help="random or scripted_reach"),
+    seconds: float = typer.Option(4.0, min=0.1, help="length of the recorded episode"),
+    seed: int = typer.Option(0),
+):
+    """Record a short episode of one world as an animated GIF (setpoints at every decision step)."""
+    import scenes
+    from scenes import render as draw
+    from scenes.policies import make_policy
+
+    _check_scene(scene)
+    env = scenes.make_env(scene, shield=shield, num_worlds=1, seed=seed, episode_seconds=seconds)
+    pol = make_policy(policy, env, seed=seed)
+    obs = env.reset()
+    robot, human = [env.q.numpy()[0].copy()], []
+    steps = int(round(seconds / env.dt))
+    for _ in range(steps - 1):
+        obs, _, _, _, info = env.step(pol(obs))
+        robot.append(env.q.numpy()[0].copy())
+        if env.scene.human is not None:
+            human.append(env.scene.moving.q.numpy()[0].copy())
+    human_q = None
+    if env.scene.human is not None:
+        human_q = np.array([human[0]] + human)
+    path = draw.render_gif(env.scene, np.array(robot), out, human_q=human_q, fps=int(round(1 / env.dt)))
+    console.print(f"wrote {path} ({steps} frames)")
+
+
 @app.command("scenes")
 def scene_table():
     """The scenes with their pair counts beside the thesis' Table 4.1."""

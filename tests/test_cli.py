@@ -38,3 +38,13 @@ def test_bad_options_are_reported():
     assert "positive integers" in result.output
     result = runner.invoke(app, ["perf", "kinematic", "--dtype", "float16"])
     assert result.exit_code != 0 and "float32 or float64" in result.output
+
+
+def test_render_and_record(tmp_path):
+    result = runner.invoke(app, ["render", "--scene", "one_iiwa", "--out", str(tmp_path / "s.png"), "--poses", "2"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "s.png").stat().st_size > 20_000
+    result = runner.invoke(app, ["record", "--scene", "one_iiwa", "--out", str(tmp_path / "e.gif"),
+                                 "--seconds", "0.5"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "e.gif").read_bytes()[:3] == b"GIF"
