@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
 
 @wp.kernel
 def _static_mapping_kernel(action: wp.array2d(dtype=wp.float32), a_min: wp.array(dtype=wp.float32),

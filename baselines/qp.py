@@ -24,6 +24,9 @@ from scenes.collision import GeometryArrays, place_capsules_kernel
 from scenes.kinematics import PRISMATIC, REVOLUTE, link_transforms_reference
 from shields.kinematic import KinematicShield
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.kernel
 def _closest_points_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1: wp.array2d(dtype=wp.vec3),

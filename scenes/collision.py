@@ -24,6 +24,9 @@ from scenes import distance
 from scenes.catalog import Box, Floor, box_rotation
 from scenes.kinematics import KinematicTree, TreeArrays, link_transform, tree_arrays
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
 SELF, STATIC, MOVING = 0, 1, 2
 CATEGORIES = ("self", "static", "moving")
 FAR = 1.0e3  # distance reported for a category without pairs

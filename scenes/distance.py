@@ -25,6 +25,9 @@ from typing import Any
 import numpy as np
 import warp as wp
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
 # Kind codes of `Primitives` and `pair_distances_kernel`. Point and segment cores come first (kind < BOX).
 SPHERE = 0
 CAPSULE = 1

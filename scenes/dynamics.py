@@ -34,6 +34,9 @@ import warp as wp
 
 from scenes.arrays import ArrayKind, as_warp, hand_back
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
 # ------------------------------------------------------------------------------------------------------------
 # Tracking drive: per-joint stiffness kp = I w^2 and damping kd = 2 zeta I w, with I the smallest effective
 # inertia of the joint over reference poses and w = 2 pi x bandwidth, by default w = TRACKING_OMEGA_H / h. The drive

@@ -36,6 +36,9 @@ import warp as wp
 from scenes.scene import Scene, make as make_scene
 from shields.kinematic import KinematicShield  # the mapping every environment applies (kinematic A)
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
 TASKS = ("reach", "velocity")
 TARGET_MODES = ("single", "alternating", "simultaneous")
 PENALTIES = (None, "soft", "hard")

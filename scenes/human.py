@@ -15,6 +15,9 @@ import warp as wp
 from scenes.obstacles import MovingObstacles, _mask
 from shields.kinematic import KinematicShield
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
 # Forward-reaching targets per arm joint (rad): flexion, adduction, rotation, elbow (human.urdf conventions).
 REACH_LOW = (0.2, -0.6, -0.6, 0.0)
 REACH_HIGH = (1.9, 0.3, 0.8, 1.6)

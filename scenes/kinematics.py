@@ -22,6 +22,9 @@ from scipy.spatial.transform import Rotation
 from robots import urdf
 from robots.model import RobotSpec
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
 FIXED, REVOLUTE, PRISMATIC = 0, 1, 2
 _JOINT_CODES = {"fixed": FIXED, "revolute": REVOLUTE, "continuous": REVOLUTE, "prismatic": PRISMATIC}
 

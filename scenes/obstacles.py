@@ -19,6 +19,9 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
 # ---------------------------------------------------------------------------------------------------------------
 # Space: FACTS "Moving obstacles" (centre, radii, tilt, period, lag)
 # ---------------------------------------------------------------------------------------------------------------

@@ -24,6 +24,9 @@ from scenes.catalog import Box, Floor, SceneSpec, scene_spec
 from scenes.collision import CATEGORIES, PairLists
 from scenes.kinematics import Placement, build_tree, tree_arrays
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
 FIDELITIES = ("dynamic", "kinematic")
 # Margins of the reference setup for sampled collision-free poses (added to the safety distance).
 SAFETY_DISTANCE = 0.01

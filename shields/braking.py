@@ -30,6 +30,9 @@ import warp as wp
 from shields.kinematic import KinematicShield
 from shields.kinematic.kernels import kernels_for
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
 K = kernels_for(wp.float32)
 
 REASON_SAFE, REASON_SELF, REASON_STATIC, REASON_MOVING, REASON_TORQUE, REASON_TIMEOUT = range(6)

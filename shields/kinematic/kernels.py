@@ -21,6 +21,9 @@ import functools
 import numpy as np
 import warp as wp
 
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
 # Status codes per joint, written by the bounds kernels (the shield counts them into its info).
 STATUS_OK = 0
 STATUS_UNSAFE_STATE = 1  # the state itself had no safe braking trajectory: the range collapsed to braking
