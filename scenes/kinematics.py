@@ -169,15 +169,3 @@ def link_transform(tree: TreeArrays, link: int, q: wp.array2d(dtype=wp.float32),
         local = wp.transform_multiply(local, wp.transform(tree.axis[link] * q[pose, tree.q_column[link]],
                                                           wp.quat_identity()))
     return wp.transform_multiply(parent_tf, local)
-
-
-@wp.kernel
-def link_transforms_kernel(tree: TreeArrays, q: wp.array2d(dtype=wp.float32), out: wp.array2d(dtype=wp.transform)):
-    """out[pose, link] for every pose (one thread per pose walks the tree in topological order)."""
-    pose = wp.tid()
-    for link in range(tree.num_links):
-        p = tree.parent[link]
-        parent_tf = wp.transform_identity()
-        if p >= 0:
-            parent_tf = out[pose, p]
-        out[pose, link] = link_transform(tree, link, q, pose, parent_tf)
