@@ -285,22 +285,21 @@ def kernels_for(scalar):
     # The range of safe next accelerations
     # ---------------------------------------------------------------------------------------------------------
     @wp.func
-    def safe_upper_bound(p: scalar, v: scalar, a: scalar, q: Joint, target: scalar):
+    def safe_upper_bound(p: scalar, v: scalar, a: scalar, q: Joint, target: scalar, state_ok: bool):
         """The largest safe next acceleration, or a lower bound on it where that is all the result needs.
 
         Returns (x, exact, safe). The search runs between the braking step (the anchor, always safe from a safe
         state) and t = min(jerk/acceleration cap, target). If t itself is safe the answer is only known to be
         >= t (exact = False; exact when t is the cap), which suffices because the caller caps it at `target`;
         otherwise x is the supremum of safe accelerations in [anchor, t]. `safe` is False if the state itself
-        is not safe (x is then the braking step)."""
+        is not safe (x is then the braking step); `state_ok` says whether the state is inside its limits."""
         cap = wp.min(a + q.j_max * q.dt, q.a_max)
         t = wp.min(cap, target)
         f_t = next_state_violation(p, v, a, t, q)
         if f_t <= ZERO:
-            return t, t >= cap, state_violation(p, v, a, q) <= VALID
+            return t, t >= cap, state_ok
         anchor = brake_acceleration(v, a, q)
         f_ok = next_state_violation(p, v, a, anchor, q)
-        state_ok = state_violation(p, v, a, q) <= VALID
         if f_ok > ZERO:
             # the braking step itself is not strictly inside: rounding (still safe) or an unsafe state
             return anchor, True, state_ok and f_ok <= VALID
@@ -344,6 +343,12 @@ def kernels_for(scalar):
         s = q.v_max - v - a * (HALF * q.dt)
         if s < ZERO:
             return BIG * (q.a_max - q.a_min)
+        # the bound is at least sqrt(2 J s) - J dt / 2 (J = -j_min): when that clears the acceleration cap it
+        # cannot bind, and the landing formula (a square root and a division) is not needed
+        jerk = -q.j_min
+        clear = wp.max(a + q.j_max * q.dt, q.a_max) + HALF * jerk * q.dt
+        if clear * clear <= TWO * jerk * s:
+            return BIG * (q.a_max - q.a_min)
         return -landing_acceleration(s, -q.j_min, q.inv_down, q)
 
     @wp.func
@@ -352,16 +357,17 @@ def kernels_for(scalar):
         hi = clamp(shape_hi, lo_exact, hi_exact), lo = clamp(shape_lo, lo_exact, hi_exact); an unsafe state
         collapses the range to the braking step."""
         mir = mirrored(q)
+        state_ok = state_violation(p, v, a, q) <= VALID
         shape_hi = velocity_shaping_bound(v, a, q)
         shape_lo = -velocity_shaping_bound(-v, -a, mir)
-        hi, exact_hi, safe_up = safe_upper_bound(p, v, a, q, shape_hi)
-        neg_lo, exact_lo, safe_dn = safe_upper_bound(-p, -v, -a, mir, -shape_lo)
+        hi, exact_hi, safe_up = safe_upper_bound(p, v, a, q, shape_hi, state_ok)
+        neg_lo, exact_lo, safe_dn = safe_upper_bound(-p, -v, -a, mir, -shape_lo, state_ok)
         lo = -neg_lo
         if not exact_hi and not exact_lo and lo > hi:
             # the two shaping targets cross (a rare corner): compute both exact extremes, then clamp
             no_target = BIG * (q.a_max - q.a_min)
-            hi, exact_hi, safe_up = safe_upper_bound(p, v, a, q, no_target)
-            neg_lo, exact_lo, safe_dn = safe_upper_bound(-p, -v, -a, mir, no_target)
+            hi, exact_hi, safe_up = safe_upper_bound(p, v, a, q, no_target, state_ok)
+            neg_lo, exact_lo, safe_dn = safe_upper_bound(-p, -v, -a, mir, no_target, state_ok)
             lo_e = -neg_lo
             hi = wp.min(hi, wp.max(shape_hi, lo_e))
             lo = wp.max(lo_e, wp.min(shape_lo, hi))
