@@ -283,24 +283,8 @@ class Scene:
         q = _as_poses(q, self.num_joints, self.device, "q")
         w, s, _ = q.shape
         n = w * s
-        human = self._buffer("no_human", (w, s, 1), wp.float32)
-        if self.human is not None:
-            if human_q is not None:
-                human = _as_poses(human_q, self.num_human_joints, self.device, "human_q")
-            elif include_moving:
-                human = self.moving.current_joint_poses(s)
-            else:
-                human = self._buffer("human_rest", (w, s, self.num_human_joints), wp.float32)
-                human.zero_()
-        packed = self._buffer("packed", (n, self.tree.num_q), wp.float32)
-        wp.launch(_pack_poses_kernel, dim=(w, s), inputs=[q, human, self.num_human_joints], outputs=[packed],
-                  device=self.device)
-        links = self._buffer("links", (n, len(self.tree.link_names)), wp.transform)
-        p0 = self._buffer("p0", (n, len(self.capsules.link)), wp.vec3)
-        p1 = self._buffer("p1", (n, len(self.capsules.link)), wp.vec3)
         valid = self._buffer("all_valid", (0,), wp.int32) if valid_samples is None else valid_samples
-        wp.launch(collision.place_capsules_kernel, dim=n, inputs=[self._tree, self._geo, packed, s, valid],
-                  outputs=[links, p0, p1], device=self.device)
+        p0, p1 = self._place(q, human_q, include_moving, valid)
         geo = self._geo if include_moving else self._geo_static
         if moving is None and include_moving and self.moving is not None and self.moving.num_rigid:
             moving = self.moving.rigid_capsules_now(s)
@@ -317,12 +301,37 @@ class Scene:
                   outputs=[dist, pair], device=self.device)
         return Distances(dist.reshape((w, s, 3)), pair.reshape((w, s, 3)))
 
+    def _place(self, q: wp.array, human_q, include_moving: bool, valid: wp.array):
+        """Forward kinematics of poses q (W, S, J) (and the human's) into the link and capsule buffers; returns
+        the capsule endpoints (W * S, C). The human stands at rest unless its poses are given or moving
+        obstacles are included (then it is where it is now)."""
+        w, s, _ = q.shape
+        n = w * s
+        human = self._buffer("no_human", (w, s, 1), wp.float32)
+        if self.human is not None:
+            if human_q is not None:
+                human = _as_poses(human_q, self.num_human_joints, self.device, "human_q")
+            elif include_moving:
+                human = self.moving.current_joint_poses(s)
+            else:
+                human = self._buffer("human_rest", (w, s, self.num_human_joints), wp.float32)
+                human.zero_()
+        packed = self._buffer("packed", (n, self.tree.num_q), wp.float32)
+        wp.launch(_pack_poses_kernel, dim=(w, s), inputs=[q, human, self.num_human_joints], outputs=[packed],
+                  device=self.device)
+        links = self._buffer("links", (n, len(self.tree.link_names)), wp.transform)
+        p0 = self._buffer("p0", (n, len(self.capsules.link)), wp.vec3)
+        p1 = self._buffer("p1", (n, len(self.capsules.link)), wp.vec3)
+        wp.launch(collision.place_capsules_kernel, dim=n, inputs=[self._tree, self._geo, packed, s, valid],
+                  outputs=[links, p0, p1], device=self.device)
+        return p0, p1
+
     def capsule_positions(self, q, human_q=None, include_moving: bool = True):
         """World endpoints (p0, p1) of every capsule for poses q (W, S, J): two (W, S, C) vec3 arrays."""
         q = _as_poses(q, self.num_joints, self.device, "q")
-        self.distances(q, human_q, include_moving=include_moving)
+        p0, p1 = self._place(q, human_q, include_moving, self._buffer("all_valid", (0,), wp.int32))
         w, s, c = q.shape[0], q.shape[1], len(self.capsules.link)
-        return self._buffers["p0"].reshape((w, s, c)), self._buffers["p1"].reshape((w, s, c))
+        return p0.reshape((w, s, c)), p1.reshape((w, s, c))
 
     @property
     def tips(self) -> list[tuple[str, int, tuple]]:
