@@ -107,8 +107,8 @@ class QPSafetyLayer:
 
         q, qd, qdd = state
         scene = self.scene
-        desired = self.kinematic.next_acceleration(action, q, qd, qdd)
-        lo, hi = (x.numpy().astype(np.float64) for x in self.kinematic.bounds(q, qd, qdd))
+        desired, lo, hi = self.kinematic.next_acceleration_and_bounds(action, q, qd, qdd)
+        lo, hi = lo.numpy().astype(np.float64), hi.numpy().astype(np.float64)
         brake = self.kinematic.braking_acceleration(q, qd, qdd).numpy()
         W, J = q.shape
         qn, qdn, qddn, des = (x.numpy().astype(np.float64) for x in (q, qd, qdd, desired))

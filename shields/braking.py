@@ -150,10 +150,11 @@ def _torque_excess_kernel(tau: wp.array3d(dtype=wp.float32), tau_max: wp.array(d
 @wp.kernel
 def _choose_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
                    qdd: wp.array2d(dtype=wp.float32), candidate: wp.array2d(dtype=wp.float32),
+                   lo_bound: wp.array2d(dtype=wp.float32), hi_bound: wp.array2d(dtype=wp.float32),
                    safe: wp.array(dtype=wp.int32), full: wp.array(dtype=K.Joint), brake: wp.array(dtype=K.Joint),
                    clip: int, qdd_next: wp.array2d(dtype=wp.float32), action: wp.array2d(dtype=wp.float32),
                    adjusted: wp.array(dtype=wp.int32)):
-    """Safe candidate or the backup braking step; the executed action by eq. 4.8."""
+    """Safe candidate or the backup braking step; the executed action by eq. 4.8 (in the candidate's range)."""
     w, j = wp.tid()
     p = q[w, j]
     v = qd[w, j]
@@ -166,8 +167,8 @@ def _choose_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.floa
     elif j == 0:
         adjusted[w] = 0
     qdd_next[w, j] = a1
-    lo, hi, ok = K.acceleration_bounds(p, v, a, full[j])
-    width = hi - lo
+    lo = lo_bound[w, j]
+    width = hi_bound[w, j] - lo
     m = float(0.0)
     if width > 1.0e-9:
         m = wp.clamp(2.0 * (a1 - lo) / width - 1.0, -1.0, 1.0)
@@ -318,14 +319,14 @@ class BrakingShield:
         info: `qdd_next` (the executed next accelerations, to step with directly), `min_distance` and
         `braking_time` of the candidate's rollout, `reason` (codes into REASONS)."""
         q, qd, qdd = state
-        candidate = self.kinematic.next_acceleration(action, q, qd, qdd)
+        candidate, lo, hi = self.kinematic.next_acceleration_and_bounds(action, q, qd, qdd)
         roll = self.check(q, qd, qdd, candidate)
         w, j = q.shape
         qdd_next = wp.empty((w, j), dtype=wp.float32, device=self.device)
         executed = wp.empty((w, j), dtype=wp.float32, device=self.device)
         adjusted = wp.empty(w, dtype=wp.int32, device=self.device)
         wp.launch(_choose_kernel, dim=(w, j),
-                  inputs=[q, qd, qdd, candidate, roll.safe, self._full, self._brake, self._clip],
+                  inputs=[q, qd, qdd, candidate, lo, hi, roll.safe, self._full, self._brake, self._clip],
                   outputs=[qdd_next, executed, adjusted], device=self.device)
         info = {"qdd_next": qdd_next, "min_distance": roll.min_distance, "braking_time": roll.braking_time,
                 "reason": roll.reason}

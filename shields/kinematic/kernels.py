@@ -408,13 +408,16 @@ def kernels_for(scalar):
     def map_action_kernel(action: wp.array2d(dtype=scalar), qpos: wp.array2d(dtype=scalar),
                           qvel: wp.array2d(dtype=scalar), qacc: wp.array2d(dtype=scalar),
                           joints: wp.array(dtype=Joint),
-                          qacc_next: wp.array2d(dtype=scalar), status: wp.array2d(dtype=wp.int32)):
-        """Eq. 3.5 with the bounds computed in place: action in [-1, 1] -> next acceleration."""
+                          qacc_next: wp.array2d(dtype=scalar), status: wp.array2d(dtype=wp.int32),
+                          lo_out: wp.array2d(dtype=scalar), hi_out: wp.array2d(dtype=scalar)):
+        """Eq. 3.5 with the bounds computed in place: action in [-1, 1] -> next acceleration (and the bounds)."""
         w, j = wp.tid()
         p = qpos[w, j]
         v = qvel[w, j]
         a = qacc[w, j]
         lo, hi, safe = acceleration_bounds(p, v, a, joints[j])
+        lo_out[w, j] = lo
+        hi_out[w, j] = hi
         m = action[w, j]
         code = wp.int32(STATUS_OK)
         if not safe:

@@ -108,14 +108,17 @@ class KinematicShield:
 
     def next_acceleration(self, action, q, qd, qdd):
         """Eq. 3.5: the next acceleration setpoint for `action` (clipped into [-1, 1]; NaN means brake)."""
+        return self.next_acceleration_and_bounds(action, q, qd, qdd)[0]
+
+    def next_acceleration_and_bounds(self, action, q, qd, qdd):
+        """(next acceleration, lo, hi): eq. 3.5 and the range it maps into, from one evaluation of the bounds."""
         (action, q, qd, qdd), kind = self._inputs(action=action, q=q, qd=qd, qdd=qdd)
-        out = self._empty(q.shape)
+        out, lo, hi = self._empty(q.shape), self._empty(q.shape), self._empty(q.shape)
         status = self._empty(q.shape, wp.int32)
-        wp.launch(self._k.map_action_kernel, dim=q.shape,
-                  inputs=[action, q, qd, qdd, self._joints], outputs=[out, status],
-                  device=self.device)
+        wp.launch(self._k.map_action_kernel, dim=q.shape, inputs=[action, q, qd, qdd, self._joints],
+                  outputs=[out, status, lo, hi], device=self.device)
         self._record(status)
-        return hand_back(out, kind)
+        return hand_back(out, kind), hand_back(lo, kind), hand_back(hi, kind)
 
     def braking_acceleration(self, q, qd, qdd):
         """The next acceleration of each joint's braking trajectory (section 4.5.1)."""
