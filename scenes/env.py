@@ -430,27 +430,32 @@ class BatchedEnv:
         self.collision_step = np.where((term == 1) & (self.collision_step < 0), steps, self.collision_step)
         done = (term == 1) | (trunc == 1)
         self.compute_seconds += (time.perf_counter() - start) / W
-        episodes = [self._episode(w) for w in np.nonzero(done)[0]]
+        finished = np.nonzero(done)[0]
+        episodes = []
+        if finished.size:  # one read of each per-world counter, not one per episode and field
+            stats = {name: getattr(self, name).numpy() for name in
+                     ("closest", "adjusted_count", "collided", "torque_bad", "kin_bad")}
+            episodes = [self._episode(w, steps, stats) for w in finished]
         self.finished.extend(episodes)
         self._reset_worlds(done)
         obs = self.observe()
         return obs, reward, terminated, truncated, {"episodes": episodes, "adjusted": adjusted,
                                                     "qdd_next": qdd_next}
 
-    def _episode(self, w: int) -> Episode:
-        steps = int(self.steps.numpy()[w])
-        seconds = steps * self.dt
-        col = self.collided.numpy()[w].astype(bool)
-        names = ("self", "static", "moving")
-        per_arm = (self.reached_count[w] / seconds).tolist()
+    def _episode(self, w: int, steps: np.ndarray, stats: dict) -> Episode:
+        n = int(steps[w])
+        seconds = n * self.dt
+        col = stats["collided"][w].astype(bool)
         return Episode(
             world=int(w), seconds=seconds, reward=float(self.reward_sum[w]),
-            targets_per_second=float(self.reached_count[w].sum() / seconds), targets_per_second_per_arm=per_arm,
-            closest_distance=float(self.closest.numpy()[w]),
-            adjustment_rate=float(self.adjusted_count.numpy()[w] / max(steps, 1)),
-            collision={c: bool(v) for c, v in zip(names, col)}, torque_violation=bool(self.torque_bad.numpy()[w]),
+            targets_per_second=float(self.reached_count[w].sum() / seconds),
+            targets_per_second_per_arm=(self.reached_count[w] / seconds).tolist(),
+            closest_distance=float(stats["closest"][w]),
+            adjustment_rate=float(stats["adjusted_count"][w] / max(n, 1)),
+            collision={c: bool(v) for c, v in zip(("self", "static", "moving"), col)},
+            torque_violation=bool(stats["torque_bad"][w]),
             time_until_collision=None if self.collision_step[w] < 0 else float(self.collision_step[w] * self.dt),
-            kinematic_violation_rate=float(self.kin_bad.numpy()[w] / max(steps, 1)),
+            kinematic_violation_rate=float(stats["kin_bad"][w] / max(n, 1)),
             real_time_ratio=float(self.compute_seconds[w] / seconds))
 
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 import scenes
-from scenes.policies import make_policy
+from scenes.policies import RandomPolicy, make_policy
 
 
 def _run(env, policy, steps):
@@ -54,21 +54,16 @@ def test_scripted_reach_reaches_targets_and_reward_follows_progress():
 
 def test_shields_change_what_happens():
     kin = _run(scenes.make_env("one_iiwa", shield="kinematic", num_worlds=16, seed=4, episode_seconds=3.0),
-               make_policy("random", _Dummy(7)), 31)
+               RandomPolicy(7), 31)
     brk = _run(scenes.make_env("one_iiwa", shield="braking", num_worlds=16, seed=4, episode_seconds=3.0),
-               make_policy("random", _Dummy(7)), 31)
+               RandomPolicy(7), 31)
     none = _run(scenes.make_env("one_iiwa", shield="none", num_worlds=16, seed=4, episode_seconds=3.0),
-                make_policy("random", _Dummy(7)), 31)
+                RandomPolicy(7), 31)
     collided = lambda eps: np.mean([any(e.collision.values()) for e in eps])  # noqa: E731
     assert collided(brk) == 0.0 and collided(kin) > 0.3
     assert max(e.kinematic_violation_rate for e in kin + brk) == 0.0
     assert np.mean([e.kinematic_violation_rate for e in none]) > 0.1
     assert np.mean([e.adjustment_rate for e in brk]) > 0.0
-
-
-class _Dummy:
-    def __init__(self, n):
-        self.num_actions = n
 
 
 def test_velocity_task_and_penalties():
