@@ -129,18 +129,6 @@ class Human(MovingObstacles):
         wp.launch(_repeat_kernel, dim=out.shape, inputs=[self.q], outputs=[out], device=self.device)
         return out
 
-    def braking_joint_poses(self, steps: int) -> wp.array:
-        """The human's predicted poses at the next `steps` decision steps if it braked now (W, steps, 8)."""
-        out = wp.empty((self.num_worlds, steps, self.num_joints), dtype=wp.float32, device=self.device)
-        q, qd, qdd = self.q, self.qd, self.qdd
-        rows = []
-        for _ in range(steps):
-            q, qd, qdd = self.shield.step(q, qd, qdd, self.shield.braking_acceleration(q, qd, qdd))
-            rows.append(q)
-        for s, row in enumerate(rows):
-            wp.launch(_set_row_kernel, dim=row.shape, inputs=[row, s], outputs=[out], device=self.device)
-        return out
-
     def rigid_capsules_at(self, times_ahead):
         raise NotImplementedError("the human has no rigid capsules; use current_joint_poses")
 
@@ -156,12 +144,6 @@ def _zero_rows_kernel(mask: wp.array(dtype=wp.int32), x: wp.array2d(dtype=wp.flo
     w, j = wp.tid()
     if mask[w] != 0:
         x[w, j] = 0.0
-
-
-@wp.kernel
-def _set_row_kernel(row: wp.array2d(dtype=wp.float32), s: int, out: wp.array3d(dtype=wp.float32)):
-    w, j = wp.tid()
-    out[w, s, j] = row[w, j]
 
 
 @wp.kernel

@@ -6,8 +6,8 @@
   point of the robot in a random collision-free pose; a new ball once it has missed. Until then its flight is
   ballistic and predictable.
 - `Human` (stochastic): the human model next to the table, both arms driven through its own kinematic shield by
-  a scripted reaching controller towards random targets. Its future is not predictable; the prediction offered
-  is its braking trajectory.
+  a scripted reaching controller towards random targets. Its future is not predictable: background rollouts
+  see it where it is now.
 
 Rigid obstacles are capsules (a sphere is a capsule of zero length), given per world and sample time as three
 arrays (p0, p1, radius) of shape (W, S, M). All state lives on the scene's device; randomness comes from
