@@ -88,7 +88,7 @@ def _random_poses_kernel(seed: int, attempt: int, low: wp.array(dtype=wp.float32
 def _choose_poses_kernel(candidates: wp.array3d(dtype=wp.float32), dist: wp.array3d(dtype=wp.float32),
                          need: wp.array(dtype=wp.int32), min_self: float, min_static: float,
                          out: wp.array2d(dtype=wp.float32)):
-    """For each world still needing a pose, take its first candidate that keeps the margins."""
+    """For each world still needing a pose (need[w] > 0), take its first candidate that keeps the margins."""
     w = wp.tid()
     if need[w] == 0:
         return
@@ -372,8 +372,10 @@ class Scene:
         0.04 m to self-collision, + 0.09 m to static obstacles (moving obstacles are not considered). Raises if a
         row finds none."""
         rows = self.num_worlds if count is None else int(count)
+        # need[w]: how many candidates of row w to check (all of them, or none once it has its pose); also the
+        # distances' valid_samples, so that rows which need no pose cost neither FK nor distances
         need = np.zeros(rows, np.int32)
-        need[np.arange(rows) if worlds is None or count is not None else np.asarray(worlds)] = 1
+        need[np.arange(rows) if worlds is None or count is not None else np.asarray(worlds)] = candidates
         need_wp = wp.array(need, dtype=wp.int32, device=self.device)
         out = wp.zeros((rows, self.num_joints), dtype=wp.float32, device=self.device)
         low, high = (wp.array(x.astype(np.float32), device=self.device) for x in self.position_range())
@@ -382,12 +384,12 @@ class Scene:
         for attempt in range(max_attempts):
             wp.launch(_random_poses_kernel, dim=cand.shape, inputs=[base_seed, attempt, low, high], outputs=[cand],
                       device=self.device)
-            d = self.distances(cand, include_moving=False)
+            d = self.distances(cand, include_moving=False, valid_samples=need_wp)
             wp.launch(_choose_poses_kernel, dim=rows, inputs=[cand, d.distance, need_wp, min_self, min_static],
                       outputs=[out], device=self.device)
             if not need_wp.numpy().any():
                 return out
-        raise RuntimeError(f"{self.name}: no collision-free pose found for {int(need_wp.numpy().sum())} row(s) "
+        raise RuntimeError(f"{self.name}: no collision-free pose found for {int(np.count_nonzero(need_wp.numpy()))} row(s) "
                            f"after {max_attempts * candidates} candidates each")
 
 

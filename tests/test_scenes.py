@@ -159,6 +159,15 @@ def test_sampled_poses_are_collision_free_with_margins(built, name):
     assert len({tuple(np.round(r, 4)) for r in qn}) == 4  # different poses per world
 
 
+def test_sampling_some_worlds_leaves_the_others_alone(built):
+    """Rows outside `worlds` are zero and cost nothing; the chosen rows get the poses a full draw gives them."""
+    s = _scene(built, "two_iiwas", worlds=6)
+    full = s.sample_poses(seed=11).numpy()
+    some = s.sample_poses(worlds=[1, 4], seed=11).numpy()
+    np.testing.assert_array_equal(some[[1, 4]], full[[1, 4]])
+    assert not some[[0, 2, 3, 5]].any() and some[[1, 4]].any(axis=1).all()
+
+
 def test_moving_obstacles_are_seeded(built):
     for name in ("space", "ball", "human"):
         a = scenes.make(name, num_worlds=3, fidelity="kinematic", seed=5)
