@@ -173,6 +173,30 @@ def _pick_substeps_kernel(q: wp.array3d(dtype=wp.float32), every: int, out: wp.a
 
 
 @wp.kernel
+def _reset_worlds_kernel(reset: wp.array(dtype=wp.int32), start: wp.array2d(dtype=wp.float32),
+                         q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
+                         qdd: wp.array2d(dtype=wp.float32), steps: wp.array(dtype=wp.int32),
+                         adjusted: wp.array(dtype=wp.int32), torque_bad: wp.array(dtype=wp.int32),
+                         kin_bad: wp.array(dtype=wp.int32), closest: wp.array(dtype=wp.float32),
+                         collided: wp.array2d(dtype=wp.int32)):
+    """Worlds with reset[w] != 0 start a new episode at rest in pose start[w], with cleared counters."""
+    w = wp.tid()
+    if reset[w] == 0:
+        return
+    for j in range(q.shape[1]):
+        q[w, j] = start[w, j]
+        qd[w, j] = 0.0
+        qdd[w, j] = 0.0
+    steps[w] = 0
+    adjusted[w] = 0
+    torque_bad[w] = 0
+    kin_bad[w] = 0
+    closest[w] = 1.0e3
+    for c in range(collided.shape[1]):
+        collided[w, c] = 0
+
+
+@wp.kernel
 def _step_stats_kernel(dist: wp.array3d(dtype=wp.float32), check_collisions: int,
                        adjusted: wp.array(dtype=wp.int32), torque: wp.array3d(dtype=wp.float32),
                        tau_max: wp.array(dtype=wp.float32), q: wp.array2d(dtype=wp.float32),
@@ -290,25 +314,14 @@ class BatchedEnv:
             return
         scene = self.scene
         start = scene.sample_poses(worlds=worlds, seed=int(self.rng.integers(2**31)))
-        q = self.q.numpy()
-        q[worlds] = start.numpy()[worlds]
-        self.q.assign(q)
-        for x in (self.qd, self.qdd):
-            arr = x.numpy()
-            arr[worlds] = 0.0
-            x.assign(arr)
+        reset = wp.array(mask.astype(np.int32), device=self.device)
+        wp.launch(_reset_worlds_kernel, dim=self.num_worlds, inputs=[reset, start],
+                  outputs=[self.q, self.qd, self.qdd, self.steps, self.adjusted_count, self.torque_bad,
+                           self.kin_bad, self.closest, self.collided], device=self.device)
         self.shield.reset(self.q, self.qd, self.qdd, worlds=worlds)
         scene.reset_robots(self.q, worlds=worlds)
         if scene.moving is not None:
             scene.moving.reset(worlds)
-        for buf, value in ((self.steps, 0), (self.adjusted_count, 0), (self.torque_bad, 0), (self.kin_bad, 0),
-                           (self.closest, 1.0e3)):
-            arr = buf.numpy()
-            arr[worlds] = value
-            buf.assign(arr)
-        col = self.collided.numpy()
-        col[worlds] = 0
-        self.collided.assign(col)
         self.reached_count[worlds] = 0
         self.reward_sum[worlds] = 0.0
         self.collision_step[worlds] = -1
