@@ -35,12 +35,12 @@ class RslVecEnv(VecEnv):
         dones = (term | trunc).to(torch.long)
         extras = {"time_outs": trunc.to(torch.long)}
         episodes = info["episodes"]
-        if episodes:
+        if len(episodes):
             extras["log"] = {
-                "/episode/targets_per_second": float(np.mean([e.targets_per_second for e in episodes])),
-                "/episode/collision": float(np.mean([any(e.collision.values()) for e in episodes])),
-                "/episode/adjustment_rate": float(np.mean([e.adjustment_rate for e in episodes])),
-                "/episode/reward": float(np.mean([e.reward for e in episodes])),
+                "/episode/targets_per_second": float(episodes.targets_per_second.mean()),
+                "/episode/collision": float(episodes.any_collision.mean()),
+                "/episode/adjustment_rate": float(episodes.adjustment_rate.mean()),
+                "/episode/reward": float(episodes.reward.mean()),
             }
         rewards = wp.to_torch(reward).clone()
         self.reward_sum += float(rewards.mean())

@@ -64,6 +64,59 @@ class Episode:
     real_time_ratio: float  # computation time / trajectory time, per world
 
 
+COLLISION_CATEGORIES = ("self", "static", "moving")
+
+
+@dataclasses.dataclass
+class Episodes:
+    """The episodes finished in one step, as arrays with one row per episode (a sequence of `Episode`s).
+
+    The environment fills these arrays with a few vectorised operations, whatever the number of worlds; one
+    `Episode` object is built only where a caller asks for it (indexing or iterating), so that a step of
+    65536 worlds does not build thousands of Python objects."""
+
+    world: np.ndarray  # (n,) int
+    seconds: np.ndarray
+    reward: np.ndarray
+    targets_per_second_per_arm: np.ndarray  # (n, arms)
+    closest_distance: np.ndarray
+    adjustment_rate: np.ndarray
+    collided: np.ndarray  # (n, 3) bool, COLLISION_CATEGORIES
+    torque_violation: np.ndarray  # bool
+    time_until_collision: np.ndarray  # s, NaN where none
+    kinematic_violation_rate: np.ndarray
+    real_time_ratio: np.ndarray
+
+    @property
+    def targets_per_second(self) -> np.ndarray:
+        return self.targets_per_second_per_arm.sum(axis=1)
+
+    @property
+    def any_collision(self) -> np.ndarray:
+        return self.collided.any(axis=1)
+
+    def __len__(self) -> int:
+        return int(self.world.shape[0])
+
+    def __getitem__(self, i: int) -> Episode:
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"episode {i} of {len(self)}")
+        t = self.time_until_collision[i]
+        return Episode(
+            world=int(self.world[i]), seconds=float(self.seconds[i]), reward=float(self.reward[i]),
+            targets_per_second=float(self.targets_per_second_per_arm[i].sum()),
+            targets_per_second_per_arm=self.targets_per_second_per_arm[i].tolist(),
+            closest_distance=float(self.closest_distance[i]), adjustment_rate=float(self.adjustment_rate[i]),
+            collision={c: bool(v) for c, v in zip(COLLISION_CATEGORIES, self.collided[i])},
+            torque_violation=bool(self.torque_violation[i]),
+            time_until_collision=None if np.isnan(t) else float(t),
+            kinematic_violation_rate=float(self.kinematic_violation_rate[i]),
+            real_time_ratio=float(self.real_time_ratio[i]))
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))
+
+
 @wp.kernel
 def _observe_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
                     qdd: wp.array2d(dtype=wp.float32), p_mid: wp.array(dtype=wp.float32),
@@ -298,7 +351,7 @@ class BatchedEnv:
         self.reward_sum = np.zeros(W)
         self.collision_step = np.full(W, -1)
         self.compute_seconds = np.zeros(W)
-        self.finished: list[Episode] = []
+        self._finished: list[Episodes] = []
         self._obs = zeros((W, self.observation_size))
         self.reset()
 
@@ -377,7 +430,7 @@ class BatchedEnv:
 
     def step(self, action):
         """One decision step of every world. Returns (obs, reward, terminated, truncated, info) as Warp arrays
-        (W, ...) and info with `episodes`, the list of `Episode`s finished in this step (their worlds are reset,
+        (W, ...) and info with `episodes`, the `Episodes` finished in this step (their worlds are reset,
         and obs is already the new episode's first observation)."""
         start = time.perf_counter()
         scene, W = self.scene, self.num_worlds
@@ -439,37 +492,41 @@ class BatchedEnv:
                 if worlds.size:
                     np.add.at(self.reached_count, (worlds, by[worlds, k]), 1)
                     self._new_targets(worlds, k)
-        steps = self.steps.numpy()
-        self.collision_step = np.where((term == 1) & (self.collision_step < 0), steps, self.collision_step)
         done = (term == 1) | (trunc == 1)
+        steps = self.steps.numpy() if done.any() else None  # only episodes that end need their length
+        if (term == 1).any():
+            self.collision_step = np.where((term == 1) & (self.collision_step < 0), steps, self.collision_step)
         self.compute_seconds += (time.perf_counter() - start) / W
-        finished = np.nonzero(done)[0]
-        episodes = []
-        if finished.size:  # one read of each per-world counter, not one per episode and field
-            stats = {name: getattr(self, name).numpy() for name in
-                     ("closest", "adjusted_count", "collided", "torque_bad", "kin_bad")}
-            episodes = [self._episode(w, steps, stats) for w in finished]
-        self.finished.extend(episodes)
+        episodes = self._episodes(np.nonzero(done)[0], steps)
+        if len(episodes):
+            self._finished.append(episodes)
         self._reset_worlds(done)
         obs = self.observe()
         return obs, reward, terminated, truncated, {"episodes": episodes, "adjusted": adjusted,
                                                     "qdd_next": qdd_next}
 
-    def _episode(self, w: int, steps: np.ndarray, stats: dict) -> Episode:
-        n = int(steps[w])
+    def _episodes(self, worlds: np.ndarray, steps: np.ndarray) -> Episodes:
+        """The metrics of the episodes that end in `worlds` (one read of each per-world counter)."""
+        counters = (self.closest, self.adjusted_count, self.collided, self.torque_bad, self.kin_bad)
+        # no host transfer in the (usual) steps where no episode ends
+        closest, adjusted, collided, torque_bad, kin_bad = (
+            x.numpy()[worlds] if worlds.size else np.zeros((0,) + tuple(x.shape[1:])) for x in counters)
+        n = steps[worlds].astype(np.float64) if worlds.size else np.zeros(0)
         seconds = n * self.dt
-        col = stats["collided"][w].astype(bool)
-        return Episode(
-            world=int(w), seconds=seconds, reward=float(self.reward_sum[w]),
-            targets_per_second=float(self.reached_count[w].sum() / seconds),
-            targets_per_second_per_arm=(self.reached_count[w] / seconds).tolist(),
-            closest_distance=float(stats["closest"][w]),
-            adjustment_rate=float(stats["adjusted_count"][w] / max(n, 1)),
-            collision={c: bool(v) for c, v in zip(("self", "static", "moving"), col)},
-            torque_violation=bool(stats["torque_bad"][w]),
-            time_until_collision=None if self.collision_step[w] < 0 else float(self.collision_step[w] * self.dt),
-            kinematic_violation_rate=float(stats["kin_bad"][w] / max(n, 1)),
-            real_time_ratio=float(self.compute_seconds[w] / seconds))
+        hit = self.collision_step[worlds]
+        return Episodes(
+            world=worlds, seconds=seconds, reward=self.reward_sum[worlds].copy(),
+            targets_per_second_per_arm=self.reached_count[worlds] / seconds[:, None],
+            closest_distance=closest.astype(np.float64), adjustment_rate=adjusted / np.maximum(n, 1),
+            collided=collided.astype(bool), torque_violation=torque_bad.astype(bool),
+            time_until_collision=np.where(hit < 0, np.nan, hit * self.dt),
+            kinematic_violation_rate=kin_bad / np.maximum(n, 1),
+            real_time_ratio=self.compute_seconds[worlds] / seconds)
+
+    @property
+    def finished(self) -> list[Episode]:
+        """Every episode finished since the environment was made, in order."""
+        return [e for batch in self._finished for e in batch]
 
 
 def _as_actions(action, worlds: int, joints: int, device) -> wp.array:

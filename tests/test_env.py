@@ -34,6 +34,25 @@ def test_reach_env_shapes_and_episodes(name, targets):
     assert 0.0 <= e.adjustment_rate <= 1.0 and e.real_time_ratio > 0.0
 
 
+def test_finished_episodes_come_as_arrays_with_per_episode_views():
+    """info["episodes"] holds one row per world that finished in the step; its Episode views agree with it."""
+    env = scenes.make_env("one_iiwa", shield="braking", num_worlds=5, seed=3, episode_seconds=0.5)
+    env.reset()
+    rng = np.random.default_rng(0)
+    for step in range(1, 6):
+        _, _, term, trunc, info = env.step(rng.uniform(-1, 1, (5, 7)).astype(np.float32))
+        ended = np.nonzero(term.numpy() | trunc.numpy())[0]
+        batch = info["episodes"]
+        np.testing.assert_array_equal(batch.world, ended)
+    assert len(batch) == 5 and np.all(batch.seconds == 0.5)  # every world times out at its 5th step
+    assert not batch.any_collision.any() and np.isnan(batch.time_until_collision).all()
+    views = list(batch)
+    assert [e.world for e in views] == list(range(5))
+    np.testing.assert_allclose([e.targets_per_second for e in views], batch.targets_per_second)
+    np.testing.assert_allclose([e.adjustment_rate for e in views], batch.adjustment_rate)
+    assert views[-1] == batch[-1] and env.finished[-5:] == views
+
+
 def test_targets_sit_where_a_collision_free_pose_puts_a_tip():
     env = scenes.make_env("two_iiwas", targets="simultaneous", num_worlds=3, seed=2)
     tips = env.scene.tip_positions(env.goal_q[:, 0]).numpy()[:, 0]
