@@ -388,14 +388,18 @@ def kernels_for(scalar):
         return lo, hi, safe
 
     # ---------------------------------------------------------------------------------------------------------
-    # Kernels over (worlds, joints)
+    # Kernels over (worlds, joints). The three that search or simulate braking trajectories are launched over
+    # (joints, worlds): neighbouring GPU threads then share one joint's limits and behave more alike (fewer
+    # divergent branches): 4 % more joint-bounds/s on an H100, the same on a CPU. Arrays stay (W, J).
+    # (results/perf/2026-12-13-h100-kinematic-launch-order.log; warps whose threads all take the same path,
+    # emulated there by sorting the states, would give +53 %: the room left for compacting the slow searches.)
     # ---------------------------------------------------------------------------------------------------------
     @wp.kernel
     def bounds_kernel(qpos: wp.array2d(dtype=scalar), qvel: wp.array2d(dtype=scalar),
                       qacc: wp.array2d(dtype=scalar), joints: wp.array(dtype=Joint),
                       lo_out: wp.array2d(dtype=scalar), hi_out: wp.array2d(dtype=scalar),
                       status: wp.array2d(dtype=wp.int32)):
-        w, j = wp.tid()
+        j, w = wp.tid()
         lo, hi, safe = acceleration_bounds(qpos[w, j], qvel[w, j], qacc[w, j], joints[j])
         lo_out[w, j] = lo
         hi_out[w, j] = hi
@@ -411,7 +415,7 @@ def kernels_for(scalar):
                           qacc_next: wp.array2d(dtype=scalar), status: wp.array2d(dtype=wp.int32),
                           lo_out: wp.array2d(dtype=scalar), hi_out: wp.array2d(dtype=scalar)):
         """Eq. 3.5 with the bounds computed in place: action in [-1, 1] -> next acceleration (and the bounds)."""
-        w, j = wp.tid()
+        j, w = wp.tid()
         p = qpos[w, j]
         v = qvel[w, j]
         a = qacc[w, j]
@@ -472,7 +476,7 @@ def kernels_for(scalar):
     def violation_kernel(qpos: wp.array2d(dtype=scalar), qvel: wp.array2d(dtype=scalar),
                          qacc: wp.array2d(dtype=scalar), joints: wp.array(dtype=Joint),
                          violation: wp.array2d(dtype=scalar)):
-        w, j = wp.tid()
+        j, w = wp.tid()
         violation[w, j] = braking_violation(qpos[w, j], qvel[w, j], qacc[w, j], joints[j])
 
     def joints_array(limits, dt: float, device) -> wp.array:

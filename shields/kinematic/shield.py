@@ -101,7 +101,7 @@ class KinematicShield:
         (q, qd, qdd), kind = self._inputs(q=q, qd=qd, qdd=qdd)
         lo, hi = self._empty(q.shape), self._empty(q.shape)
         status = self._empty(q.shape, wp.int32)
-        wp.launch(self._k.bounds_kernel, dim=q.shape, inputs=[q, qd, qdd, self._joints],
+        wp.launch(self._k.bounds_kernel, dim=_joint_major(q.shape), inputs=[q, qd, qdd, self._joints],
                   outputs=[lo, hi, status], device=self.device)
         self._record(status)
         return hand_back(lo, kind), hand_back(hi, kind)
@@ -115,7 +115,7 @@ class KinematicShield:
         (action, q, qd, qdd), kind = self._inputs(action=action, q=q, qd=qd, qdd=qdd)
         out, lo, hi = self._empty(q.shape), self._empty(q.shape), self._empty(q.shape)
         status = self._empty(q.shape, wp.int32)
-        wp.launch(self._k.map_action_kernel, dim=q.shape, inputs=[action, q, qd, qdd, self._joints],
+        wp.launch(self._k.map_action_kernel, dim=_joint_major(q.shape), inputs=[action, q, qd, qdd, self._joints],
                   outputs=[out, status, lo, hi], device=self.device)
         self._record(status)
         return hand_back(out, kind), hand_back(lo, kind), hand_back(hi, kind)
@@ -151,7 +151,7 @@ class KinematicShield:
         """Per joint: the largest normalised limit excess of the state and its braking trajectory (<= 0 safe)."""
         (q, qd, qdd), kind = self._inputs(q=q, qd=qd, qdd=qdd)
         out = self._empty(q.shape)
-        wp.launch(self._k.violation_kernel, dim=q.shape, inputs=[q, qd, qdd, self._joints],
+        wp.launch(self._k.violation_kernel, dim=_joint_major(q.shape), inputs=[q, qd, qdd, self._joints],
                   outputs=[out], device=self.device)
         return hand_back(out, kind)
 
@@ -175,3 +175,8 @@ class KinematicShield:
             raise ValueError(f"{what} of world {w}, joint {self.limits.names[j]!r} is not safe: it is outside its "
                              f"limits or cannot brake without leaving them (violation {v[w, j]:.3g}, "
                              f"{bad.shape[0]} joint(s) affected)")
+
+
+def _joint_major(shape) -> tuple[int, int]:
+    """Launch dimensions (joints, worlds) for arrays of shape (worlds, joints) (see kernels.py, "Kernels")."""
+    return shape[1], shape[0]
