@@ -292,67 +292,49 @@ def kernels_for(scalar):
         state) and t = min(jerk/acceleration cap, target). If t itself is safe the answer is only known to be
         >= t (exact = False; exact when t is the cap), which suffices because the caller caps it at `target`;
         otherwise x is the supremum of safe accelerations in [anchor, t]. `safe` is False if the state itself
-        is not safe (x is then the braking step); `state_ok` says whether the state is inside its limits.
-
-        Written as one loop around a single evaluation (phase 0: t, phase 1: the anchor, then ITP steps):
-        the braking simulation is then compiled once instead of once per call site, which keeps the GPU
-        code small."""
+        is not safe (x is then the braking step); `state_ok` says whether the state is inside its limits."""
         cap = wp.min(a + q.j_max * q.dt, q.a_max)
         t = wp.min(cap, target)
+        f_t = next_state_violation(p, v, a, t, q)
+        if f_t <= ZERO:
+            return t, t >= cap, state_ok
         anchor = brake_acceleration(v, a, q)
-        eps = q.eps
-        x = t
+        f_ok = next_state_violation(p, v, a, anchor, q)
+        if f_ok > ZERO:
+            # the braking step itself is not strictly inside: rounding (still safe) or an unsafe state
+            return anchor, True, state_ok and f_ok <= VALID
+        if anchor >= t:  # safe accelerations reach beyond t
+            return t, False, state_ok
+        # ITP root finding (Oliveira & Takahashi 2020)
         x_ok = anchor
         x_bad = t
-        f_ok = scalar(0.0)
-        f_bad = scalar(0.0)
-        n_max = int(0)
-        kappa = scalar(0.0)
-        phase = int(0)
+        f_bad = f_t
+        eps = q.eps
+        width = x_bad - x_ok
+        n_max = int(wp.ceil(wp.log2(wp.max(width / (TWO * eps), ONE)))) + 1
+        kappa = scalar(0.2) / wp.max(width, eps)
         j = int(0)
-        while True:
+        while x_bad - x_ok > TWO * eps and j < ITERATIONS:
+            width = x_bad - x_ok
+            x_half = HALF * (x_ok + x_bad)
+            r = wp.max(eps * wp.pow(TWO, scalar(n_max - j)) - HALF * width, ZERO)
+            delta = kappa * width * width
+            x_f = (x_bad * f_ok - x_ok * f_bad) / (f_ok - f_bad)  # regula falsi
+            sigma = wp.sign(x_half - x_f)
+            x_t = x_half
+            if delta <= wp.abs(x_half - x_f):
+                x_t = x_f + sigma * delta
+            x = x_half - sigma * r
+            if wp.abs(x_t - x_half) <= r:
+                x = x_t
             f = next_state_violation(p, v, a, x, q)
-            if phase == 0:
-                if f <= ZERO:
-                    return t, t >= cap, state_ok
-                f_bad = f
-                x = anchor
-                phase = 1
-            elif phase == 1:
-                if f > ZERO:
-                    # the braking step itself is not strictly inside: rounding (still safe) or an unsafe state
-                    return anchor, True, state_ok and f <= VALID
-                if anchor >= t:  # safe accelerations reach beyond t
-                    return t, False, state_ok
+            if f <= ZERO:
+                x_ok = x
                 f_ok = f
-                # ITP root finding (Oliveira & Takahashi 2020) on [x_ok, x_bad] = [anchor, t]
-                width0 = x_bad - x_ok
-                n_max = int(wp.ceil(wp.log2(wp.max(width0 / (TWO * eps), ONE)))) + 1
-                kappa = scalar(0.2) / wp.max(width0, eps)
-                phase = 2
             else:
-                if f <= ZERO:
-                    x_ok = x
-                    f_ok = f
-                else:
-                    x_bad = x
-                    f_bad = f
-                j += 1
-            if phase == 2:
-                if not (x_bad - x_ok > TWO * eps and j < ITERATIONS):  # (NaN-safe: exactly the loop's test)
-                    return x_ok, True, state_ok
-                width = x_bad - x_ok
-                x_half = HALF * (x_ok + x_bad)
-                r = wp.max(eps * wp.pow(TWO, scalar(n_max - j)) - HALF * width, ZERO)
-                delta = kappa * width * width
-                x_f = (x_bad * f_ok - x_ok * f_bad) / (f_ok - f_bad)  # regula falsi
-                sigma = wp.sign(x_half - x_f)
-                x_t = x_half
-                if delta <= wp.abs(x_half - x_f):
-                    x_t = x_f + sigma * delta
-                x = x_half - sigma * r
-                if wp.abs(x_t - x_half) <= r:
-                    x = x_t
+                x_bad = x
+                f_bad = f
+            j += 1
         return x_ok, True, state_ok
 
     @wp.func
@@ -373,58 +355,32 @@ def kernels_for(scalar):
     def acceleration_bounds(p: scalar, v: scalar, a: scalar, q: Joint):
         """(lo, hi, safe) for one joint, as `reference.acceleration_bounds`:
         hi = clamp(shape_hi, lo_exact, hi_exact), lo = clamp(shape_lo, lo_exact, hi_exact); an unsafe state
-        collapses the range to the braking step.
-
-        The two sides (hi, and lo as the upper bound of the mirrored joint) run in one loop, so that the
-        search is compiled once; a second pass, without the shaping targets, handles the rare corner where
-        the two targets cross."""
+        collapses the range to the braking step."""
         mir = mirrored(q)
         state_ok = state_violation(p, v, a, q) <= VALID
         shape_hi = velocity_shaping_bound(v, a, q)
         shape_lo = -velocity_shaping_bound(-v, -a, mir)
-        no_target = BIG * (q.a_max - q.a_min)
-        hi = scalar(0.0)
-        lo = scalar(0.0)
-        exact_hi = bool(False)
-        exact_lo = bool(False)
-        safe = bool(True)
-        # a while loop, not range(4): Warp would unroll a constant range and compile the search four times
-        search = int(0)  # 0: hi, 1: lo, then (only if the shaping targets cross) 2: hi, 3: lo without targets
-        while search < 4:
-            side = search % 2
-            qs = q
-            sign = scalar(1.0)
-            target = shape_hi
-            if side == 1:
-                qs = mir
-                sign = -ONE
-                target = -shape_lo
-            if search >= 2:
-                target = no_target
-            x, exact, side_safe = safe_upper_bound(sign * p, sign * v, sign * a, qs, target, state_ok)
-            if side == 0:
-                hi = x
-                exact_hi = exact
-                safe = side_safe
-            else:
-                lo = -x
-                exact_lo = exact
-                safe = safe and side_safe
-            if search == 1 and not (not exact_hi and not exact_lo and lo > hi):
-                # an inexact side is its target, and the exact extreme lies beyond it: clamping against the
-                # other side is all that is left of clamp(shape, lo_exact, hi_exact)
-                hi_s = hi
-                if not exact_hi:
-                    hi_s = wp.max(hi, lo)
-                if not exact_lo:
-                    lo = wp.min(lo, hi)
-                hi = hi_s
-                search = 4  # done; otherwise the targets cross: compute both exact extremes, then clamp
-            if search == 3:
-                lo_e = lo
-                hi = wp.min(hi, wp.max(shape_hi, lo_e))
-                lo = wp.max(lo_e, wp.min(shape_lo, hi))
-            search += 1
+        hi, exact_hi, safe_up = safe_upper_bound(p, v, a, q, shape_hi, state_ok)
+        neg_lo, exact_lo, safe_dn = safe_upper_bound(-p, -v, -a, mir, -shape_lo, state_ok)
+        lo = -neg_lo
+        if not exact_hi and not exact_lo and lo > hi:
+            # the two shaping targets cross (a rare corner): compute both exact extremes, then clamp
+            no_target = BIG * (q.a_max - q.a_min)
+            hi, exact_hi, safe_up = safe_upper_bound(p, v, a, q, no_target, state_ok)
+            neg_lo, exact_lo, safe_dn = safe_upper_bound(-p, -v, -a, mir, no_target, state_ok)
+            lo_e = -neg_lo
+            hi = wp.min(hi, wp.max(shape_hi, lo_e))
+            lo = wp.max(lo_e, wp.min(shape_lo, hi))
+        else:
+            # an inexact side is its target, and the exact extreme lies beyond it: clamping against the other
+            # side is all that is left of clamp(shape, lo_exact, hi_exact)
+            hi_s = hi
+            if not exact_hi:
+                hi_s = wp.max(hi, lo)
+            if not exact_lo:
+                lo = wp.min(lo, hi)
+            hi = hi_s
+        safe = safe_up and safe_dn
         if not safe or lo > hi:
             anchor = brake_acceleration(v, a, q)
             lo = anchor
