@@ -391,8 +391,9 @@ def kernels_for(scalar):
     # Kernels over (worlds, joints). The three that search or simulate braking trajectories are launched over
     # (joints, worlds): neighbouring GPU threads then share one joint's limits and behave more alike (fewer
     # divergent branches): 4 % more joint-bounds/s on an H100, the same on a CPU. Arrays stay (W, J).
-    # (results/perf/2026-12-13-h100-kinematic-launch-order.log; warps whose threads all take the same path,
-    # emulated there by sorting the states, would give +53 %: the room left for compacting the slow searches.)
+    # (results/perf/2026-12-13-h100-kinematic-launch-order.log from benchmark/perf/experiments/kinematic_warps.py.
+    # Warps whose threads all take the same path, emulated there by sorting the states, would give +53 %: the
+    # room left for compacting the slow searches.)
     # ---------------------------------------------------------------------------------------------------------
     @wp.kernel
     def bounds_kernel(qpos: wp.array2d(dtype=scalar), qvel: wp.array2d(dtype=scalar),
