@@ -349,7 +349,6 @@ class BatchedEnv:
         self.kin_bad = zeros(W, wp.int32)
         self.reached_count = np.zeros((W, self.num_arms), np.int64)
         self.reward_sum = np.zeros(W)
-        self.collision_step = np.full(W, -1)
         self.compute_seconds = np.zeros(W)
         self._finished: list[Episodes] = []
         self._obs = zeros((W, self.observation_size))
@@ -377,7 +376,6 @@ class BatchedEnv:
             scene.moving.reset(worlds)
         self.reached_count[worlds] = 0
         self.reward_sum[worlds] = 0.0
-        self.collision_step[worlds] = -1
         self.compute_seconds[worlds] = 0.0
         if self.num_targets:
             self._next_arm[worlds] = 0
@@ -494,10 +492,8 @@ class BatchedEnv:
                     self._new_targets(worlds, k)
         done = (term == 1) | (trunc == 1)
         steps = self.steps.numpy() if done.any() else None  # only episodes that end need their length
-        if (term == 1).any():
-            self.collision_step = np.where((term == 1) & (self.collision_step < 0), steps, self.collision_step)
         self.compute_seconds += (time.perf_counter() - start) / W
-        episodes = self._episodes(np.nonzero(done)[0], steps)
+        episodes = self._episodes(np.nonzero(done)[0], steps, term)
         if len(episodes):
             self._finished.append(episodes)
         self._reset_worlds(done)
@@ -505,21 +501,21 @@ class BatchedEnv:
         return obs, reward, terminated, truncated, {"episodes": episodes, "adjusted": adjusted,
                                                     "qdd_next": qdd_next}
 
-    def _episodes(self, worlds: np.ndarray, steps: np.ndarray) -> Episodes:
-        """The metrics of the episodes that end in `worlds` (one read of each per-world counter)."""
+    def _episodes(self, worlds: np.ndarray, steps: np.ndarray | None, terminated: np.ndarray) -> Episodes:
+        """The metrics of the episodes that end in `worlds` (one read of each per-world counter). An episode is
+        terminated by its first collision, so a terminated one collided at its last step."""
         counters = (self.closest, self.adjusted_count, self.collided, self.torque_bad, self.kin_bad)
         # no host transfer in the (usual) steps where no episode ends
         closest, adjusted, collided, torque_bad, kin_bad = (
             x.numpy()[worlds] if worlds.size else np.zeros((0,) + tuple(x.shape[1:])) for x in counters)
         n = steps[worlds].astype(np.float64) if worlds.size else np.zeros(0)
         seconds = n * self.dt
-        hit = self.collision_step[worlds]
         return Episodes(
             world=worlds, seconds=seconds, reward=self.reward_sum[worlds].copy(),
             targets_per_second_per_arm=self.reached_count[worlds] / seconds[:, None],
             closest_distance=closest.astype(np.float64), adjustment_rate=adjusted / np.maximum(n, 1),
             collided=collided.astype(bool), torque_violation=torque_bad.astype(bool),
-            time_until_collision=np.where(hit < 0, np.nan, hit * self.dt),
+            time_until_collision=np.where(terminated[worlds] == 1, seconds, np.nan),
             kinematic_violation_rate=kin_bad / np.maximum(n, 1),
             real_time_ratio=self.compute_seconds[worlds] / seconds)
 

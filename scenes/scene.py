@@ -389,8 +389,9 @@ class Scene:
                       outputs=[out], device=self.device)
             if not need_wp.numpy().any():
                 return out
-        raise RuntimeError(f"{self.name}: no collision-free pose found for {int(np.count_nonzero(need_wp.numpy()))} row(s) "
-                           f"after {max_attempts * candidates} candidates each")
+        missing = int(np.count_nonzero(need_wp.numpy()))
+        raise RuntimeError(f"{self.name}: no collision-free pose found for {missing} row(s) after "
+                           f"{max_attempts * candidates} candidates each")
 
 
 def _world_mask(worlds, n: int) -> np.ndarray:

@@ -53,6 +53,23 @@ def test_finished_episodes_come_as_arrays_with_per_episode_views():
     assert views[-1] == batch[-1] and env.finished[-5:] == views
 
 
+def test_a_collision_ends_the_episode_and_dates_it():
+    """Without collision checks a random agent collides; such an episode ends at the step of its first
+    collision, so its time until collision is its length; episodes that time out have none."""
+    env = scenes.make_env("one_iiwa", shield="kinematic", num_worlds=8, seed=4, episode_seconds=3.0)
+    env.reset()
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        env.step(rng.uniform(-1, 1, (8, 7)).astype(np.float32))
+    collided = [any(e.collision.values()) for e in env.finished]
+    assert any(collided)
+    for e, hit in zip(env.finished, collided):
+        if hit:
+            assert e.time_until_collision == e.seconds
+        else:
+            assert e.time_until_collision is None and e.seconds == 3.0
+
+
 def test_targets_sit_where_a_collision_free_pose_puts_a_tip():
     env = scenes.make_env("two_iiwas", targets="simultaneous", num_worlds=3, seed=2)
     tips = env.scene.tip_positions(env.goal_q[:, 0]).numpy()[:, 0]
