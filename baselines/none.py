@@ -9,8 +9,11 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from shields.base import ShieldConfig, ShieldResult
+
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
 wp.set_module_options({"enable_backward": False})
+
 
 @wp.kernel
 def _static_mapping_kernel(action: wp.array2d(dtype=wp.float32), a_min: wp.array(dtype=wp.float32),
@@ -27,9 +30,11 @@ class NoShield:
     """`filter` maps each action to a_min + (1 + a) / 2 (a_max - a_min); nothing is ever adjusted."""
 
     name = "none"
+    penalty = None
 
-    def __init__(self, scene, dt: float = 0.1):
+    def __init__(self, scene, dt: float = 0.1, config: ShieldConfig | None = None):
         self.scene = scene
+        self.config = config or ShieldConfig()
         self.dt = dt
         self.device = scene.device
         self._a_min = wp.array(scene.limits.acceleration_min.astype(np.float32), device=self.device)
@@ -38,9 +43,9 @@ class NoShield:
     def reset(self, q, qd=None, qdd=None, worlds=None):
         pass
 
-    def filter(self, state, action):
+    def filter(self, state, action) -> ShieldResult:
         q = state[0]
         qdd_next = wp.empty(q.shape, dtype=wp.float32, device=self.device)
         wp.launch(_static_mapping_kernel, dim=q.shape, inputs=[action, self._a_min, self._a_max],
                   outputs=[qdd_next], device=self.device)
-        return action, wp.zeros(q.shape[0], dtype=wp.int32, device=self.device), {"qdd_next": qdd_next}
+        return ShieldResult(action, wp.zeros(q.shape[0], dtype=wp.int32, device=self.device), qdd_next)

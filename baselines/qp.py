@@ -16,12 +16,16 @@ is counted (`infeasible` in info, `infeasible_total`) and that world brakes inst
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 import warp as wp
 
 from scenes import distance
-from scenes.collision import GeometryArrays, place_capsules_kernel
+from scenes.collision import GeometryArrays
 from scenes.kinematics import PRISMATIC, REVOLUTE, link_transforms_reference
+from shields.base import ShieldConfig, ShieldResult
 from shields.kinematic import KinematicShield
 
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
@@ -59,26 +63,54 @@ def _closest_points_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p
     out_b[w, k] = b
 
 
+@dataclasses.dataclass(frozen=True)
+class QPConfig(ShieldConfig):
+    """The QP safety layer's options (velocity-damper constraints, Pham et al. 2018)."""
+
+    safety_distance: float = 0.01  # m, d_s: the constraint keeps every pair at least this far apart
+    influence_distance: float = 0.2  # m, d_i: pairs closer than this are constrained
+    damping: float = 1.0  # xi: the velocity damper's gain
+    solver: str = "daqp"  # a qpsolvers backend
+
+    def validate(self) -> None:
+        for name in ("safety_distance", "influence_distance", "damping"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"{name}: invalid value {value!r}")
+        if not 0 <= self.safety_distance < self.influence_distance:
+            raise ValueError("need 0 <= safety_distance < influence_distance")
+        if not self.damping > 0:
+            raise ValueError(f"damping: must be positive, got {self.damping!r}")
+
+
 class QPSafetyLayer:
-    """Minimal action change under velocity-damper distance constraints (static and self pairs)."""
+    """Minimal action change under velocity-damper distance constraints (static and self pairs).
+
+    Options come as a `QPConfig` and/or as its fields by keyword (keywords override the config)."""
 
     name = "qp"
+    penalty = None
 
-    def __init__(self, scene, dt: float = 0.1, safety_distance: float = 0.01, influence_distance: float = 0.2,
-                 damping: float = 1.0, solver: str = "daqp"):
+    def __init__(self, scene, dt: float = 0.1, config: QPConfig | None = None, **options):
         import qpsolvers
 
-        if solver not in qpsolvers.available_solvers:
-            raise ValueError(f"QP solver {solver!r} is not installed; available: {qpsolvers.available_solvers}")
-        if not 0 <= safety_distance < influence_distance:
-            raise ValueError("need 0 <= safety_distance < influence_distance")
-        self.scene, self.dt, self.solver = scene, float(dt), solver
-        self.d_s, self.d_i, self.xi = float(safety_distance), float(influence_distance), float(damping)
+        try:
+            config = dataclasses.replace(config or QPConfig(), **options)
+        except TypeError as err:
+            raise ValueError(f"QP safety layer: {err}") from None
+        config.validate()
+        if config.solver not in qpsolvers.available_solvers:
+            raise ValueError(f"QP solver {config.solver!r} is not installed; available: "
+                             f"{qpsolvers.available_solvers}")
+        self.config = config
+        self.scene, self.dt, self.solver = scene, float(dt), config.solver
+        self.d_s, self.d_i, self.xi = float(config.safety_distance), float(config.influence_distance), \
+            float(config.damping)
         self.kinematic = KinematicShield(scene.limits, dt, device=scene.device, dtype=np.float32)
         pairs = scene.pairs
         self._links = [(i, j) for i, j in pairs.capsule_capsule[pairs.capsule_capsule_category == 0]]
         self._obstacle_links = [int(i) for i in pairs.capsule_box[:, 0]] + [int(i) for i in pairs.capsule_floor[:, 0]]
-        self._geo = scene._geo_static
+        self._geo = scene.device_geometry(include_moving=False)
         self.infeasible_total = 0
 
     def reset(self, q, qd=None, qdd=None, worlds=None):
@@ -102,7 +134,7 @@ class QPSafetyLayer:
                 node = int(tree.parent[node])
         return jac
 
-    def filter(self, state, action):
+    def filter(self, state, action) -> ShieldResult:
         import qpsolvers
 
         q, qd, qdd = state
@@ -158,5 +190,5 @@ class QPSafetyLayer:
         self.infeasible_total += int(infeasible.sum())
         qdd_next = wp.array(out, dtype=wp.float32, device=scene.device)
         adjusted = (np.abs(out - des).max(axis=1) > 1e-5 * (scene.limits.acceleration_max.max())).astype(np.int32)
-        return action, wp.array(adjusted, dtype=wp.int32, device=scene.device), \
-            {"qdd_next": qdd_next, "infeasible": infeasible}
+        return ShieldResult(action, wp.array(adjusted, dtype=wp.int32, device=scene.device), qdd_next,
+                            {"infeasible": infeasible})

@@ -55,6 +55,11 @@ def run(scene_name: str, shield: str = "braking", episodes: int = 16, worlds: in
 
         dynamics = InverseDynamics(scene.model, device=device)
         tau_max = scene.limits.torque_max * torque_scale
+    human = None
+    if scene.moving is not None and not scene.moving.autonomous:
+        from benchmark.agents import HumanReachAgent
+
+        human = HumanReachAgent(scene.moving, dt, seed=scene.seed)
     rng = np.random.default_rng(seed)
     steps = int(round(seconds / dt))
     collided = np.zeros((rounds * worlds, 3), bool)
@@ -71,6 +76,8 @@ def run(scene_name: str, shield: str = "braking", episodes: int = 16, worlds: in
             braking.reset(q, qd, qdd)
         if scene.moving is not None:
             scene.moving.reset()
+        if human is not None:
+            human.reset()
         alive = np.ones(worlds, bool)
         for k in range(steps):
             action = wp.array(rng.uniform(-1.0, 1.0, (worlds, scene.num_joints)).astype(np.float32), device=device)
@@ -79,13 +86,15 @@ def run(scene_name: str, shield: str = "braking", episodes: int = 16, worlds: in
                 qdd_next = kin.next_acceleration(action, q, qd, qdd)
                 adjusted = np.zeros(worlds)
             else:
-                _, adj, info = braking.filter((q, qd, qdd), action)
-                qdd_next = info["qdd_next"]
-                adjusted = adj.numpy()
+                decision = braking.filter((q, qd, qdd), action)
+                qdd_next = decision.qdd_next
+                adjusted = decision.adjusted.numpy()
             wp.synchronize()
             wall += time.perf_counter() - start
             fine_q, fine_qd, fine_qdd = kin.interpolate(q, qd, qdd, qdd_next, FINE_SAMPLES)
-            if scene.moving is not None:
+            if human is not None:
+                human.step(dt)
+            elif scene.moving is not None:
                 scene.moving.step(dt)
             d = scene.distances(fine_q).distance.numpy()  # moving obstacles where they are after the step
             hit = (d < 0.0).any(axis=1) & alive[:, None]

@@ -1,6 +1,6 @@
 """The benchmark runner: episodes per (scene, task, targets, shield, policy, seed) -> one CSV row.
 
-Each row is the mean over its episodes of the per-episode metrics (scenes.env.Episode), with its provenance
+Each row is the mean over its episodes of the per-episode metrics (benchmark.envs.Episode), with its provenance
 (shieldbench version, git commit, device, config hash, date). Rows are written atomically as soon as their
 episodes finish (the whole CSV is rewritten to a temporary file and renamed over the old one), so an interrupted
 run keeps every finished row and `resume` skips them. Identical seed and configuration give identical metrics.
@@ -24,6 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmark import registry
+from benchmark.envs.config import EnvConfig
+
 FIELDS = ("scene", "task", "targets", "shield", "policy", "seed", "episodes", "targets_per_second",
           "targets_per_second_per_arm", "closest_distance", "adjustment_rate", "collision_self", "collision_static",
           "collision_moving", "collision_any", "torque_violation", "kinematic_violation_rate",
@@ -36,21 +39,37 @@ METRICS = ("targets_per_second", "closest_distance", "adjustment_rate", "collisi
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
-    scene: str
-    shield: str
+    """One leaderboard row's configuration: the environment (its `num_worlds` run in parallel; its seed is set per
+    row), the task policy, and how many episodes a row averages."""
+
+    env: EnvConfig
     policy: str
-    task: str = "reach"
-    targets: str = "single"
     episodes: int = 100
-    worlds: int = 50
-    device: str = "cpu"
-    fidelity: str = "kinematic"
-    episode_seconds: float = 8.0
-    dt: float = 0.1
+
+    def __post_init__(self):
+        if self.policy not in registry.POLICIES:
+            raise ValueError(f"unknown policy {self.policy!r}; valid policies: {', '.join(registry.POLICIES)}")
+        if isinstance(self.episodes, bool) or not (isinstance(self.episodes, int) and self.episodes >= 1):
+            raise ValueError(f"episodes must be a positive integer, got {self.episodes!r}")
+
+    @classmethod
+    def make(cls, scene: str, shield: str, policy: str, episodes: int = 100, worlds: int = 50,
+             **env_fields) -> RunConfig:
+        """From a scene, shield and policy name and `EnvConfig` fields (`worlds`: its num_worlds)."""
+        return cls(EnvConfig(scene=scene, shield=shield, num_worlds=worlds, **env_fields), policy, episodes)
+
+    # the row's columns
+    scene = property(lambda self: self.env.scene)
+    shield = property(lambda self: self.env.shield)
+    task = property(lambda self: self.env.task)
+    targets = property(lambda self: self.env.targets)
+    worlds = property(lambda self: self.env.num_worlds)
+    device = property(lambda self: self.env.device)
 
     def hash(self) -> str:
         """Everything that decides the metrics except the seed."""
-        return hashlib.sha1(json.dumps(dataclasses.asdict(self), sort_keys=True).encode()).hexdigest()[:12]
+        identity = {"env": self.env.identity(), "policy": self.policy, "episodes": self.episodes}
+        return hashlib.sha1(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def _provenance() -> dict:
@@ -72,12 +91,10 @@ def run_row(cfg: RunConfig, seed: int, progress=None) -> dict:
     """Run cfg.episodes episodes (cfg.worlds at a time) and return the row."""
     import warp as wp
 
-    import scenes
-    from scenes.policies import make_policy
+    from benchmark.agents import make_policy
+    from benchmark.envs import make_env
 
-    env = scenes.make_env(cfg.scene, task=cfg.task, targets=cfg.targets, shield=cfg.shield, num_worlds=cfg.worlds,
-                          device=cfg.device, seed=seed, episode_seconds=cfg.episode_seconds, dt=cfg.dt,
-                          fidelity=cfg.fidelity)
+    env = make_env(cfg.env.replace(seed=seed))
     policy = make_policy(cfg.policy, env, seed=seed)
     quota = -(-cfg.episodes // cfg.worlds)
     per_world: dict[int, list] = {w: [] for w in range(cfg.worlds)}
@@ -185,37 +202,6 @@ def run(cfg: RunConfig, seeds, out_dir: Path, resume: bool = True, progress=None
         if on_row is not None:
             on_row(row)
     return rows
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# Leaderboard
-# ----------------------------------------------------------------------------------------------------------------
-
-def leaderboard(rows: list[dict]) -> list[dict]:
-    """Per configuration (scene, task, targets, shield, policy and the rest of the config hash): mean and 95 %
-    confidence half-width over seeds of each metric."""
-    from scipy import stats
-
-    groups: dict[tuple, list] = {}
-    for r in rows:
-        groups.setdefault((r["scene"], r["task"], r["targets"], r["shield"], r["policy"], r["config_hash"]),
-                          []).append(r)
-    table = []
-    for key, group in sorted(groups.items()):
-        entry = dict(zip(("scene", "task", "targets", "shield", "policy", "config_hash"), key))
-        entry["seeds"] = len(group)
-        entry["episodes"] = sum(r["episodes"] for r in group)
-        for m in METRICS:
-            values = np.array([r[m] for r in group], float)
-            values = values[np.isfinite(values)]
-            if values.size == 0:
-                entry[m], entry[m + "_ci"] = math.nan, math.nan
-                continue
-            entry[m] = float(values.mean())
-            entry[m + "_ci"] = float(stats.t.ppf(0.975, values.size - 1) * values.std(ddof=1) / np.sqrt(values.size)) \
-                if values.size > 1 else math.nan
-        table.append(entry)
-    return table
 
 
 def load_all(out_dir: Path, scene: str | None = None) -> list[dict]:

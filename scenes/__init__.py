@@ -1,15 +1,9 @@
-"""Newton scenes of the thesis (robots, static and moving obstacles, pair lists, distances) and environments."""
+"""The simulated world of the thesis' scenes: catalog, kinematic tree and FK, capsules and exact distances, pair
+lists, moving obstacles (bodies and their motion state), the Newton model and dynamics, rendering. No
+environment, shield or policy lives here (those are `shields/`, `baselines/` and `benchmark/`)."""
 
 from scenes.catalog import scene_names as names
 from scenes.collision import CATEGORIES
-from scenes.scene import Distances, Scene, make
+from scenes.scene import FIDELITIES, Distances, Scene, make
 
-
-def make_env(*args, **kwargs):
-    """See scenes.env.make_env (imported on use: environments need the shields)."""
-    from scenes.env import make_env as _make_env
-
-    return _make_env(*args, **kwargs)
-
-
-__all__ = ["CATEGORIES", "Distances", "Scene", "make", "make_env", "names"]
+__all__ = ["CATEGORIES", "FIDELITIES", "Distances", "Scene", "make", "names"]

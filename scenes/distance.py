@@ -15,25 +15,28 @@ Sign: positive is the Euclidean gap between the surfaces; negative means penetra
 Every function is a `@wp.func` on `wp.vec3` and a box rotation given as `wp.mat33` or `wp.quat` (overloaded),
 built to be called inside other kernels on CPU or CUDA: fixed loop counts, `wp.where` instead of branches
 except one rarely taken one (the penetration measure, only near contact). `pair_distances_kernel` evaluates a
-flat batch of pairs of any supported kinds; `pair_distances` wraps it for NumPy inputs (tests, examples).
-The float64 reference is in `distance_reference.py`, written independently.
+flat batch of pairs of any supported kinds (`ShapeKind`). The NumPy side, `Primitives` and `pair_distances`
+over this kernel (tests, examples), is in `scenes/primitives.py`; the float64 reference, written
+independently, in `scenes/distance_reference.py`.
 """
 
-import dataclasses
+import enum
 from typing import Any
 
-import numpy as np
 import warp as wp
 
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
 wp.set_module_options({"enable_backward": False})
 
-# Kind codes of `Primitives` and `pair_distances_kernel`. Point and segment cores come first (kind < BOX).
-SPHERE = 0
-CAPSULE = 1
-BOX = 2
-HALFSPACE = 3
-KIND_NAMES = {SPHERE: "sphere", CAPSULE: "capsule", BOX: "box", HALFSPACE: "halfspace"}
+
+class ShapeKind(enum.IntEnum):
+    """Kind codes of `Primitives` and `pair_distances_kernel`. Point and segment cores come first (< BOX)."""
+
+    SPHERE = 0
+    CAPSULE = 1
+    BOX = 2
+    HALFSPACE = 3
+
 
 # Guards against dividing by (near) zero, in the units of each division's denominator. Where a guard trips the
 # quotient is replaced by a harmless candidate value; exactness never depends on the guarded quotient.
@@ -48,8 +51,9 @@ PARALLEL_SIN2 = wp.constant(1.0e-10)
 # Core gap (m) below which segment-box also evaluates the penetration measure. The gap found by the exterior
 # search is exact up to rounding (~1e-7 m), so a segment that enters the box always lands below this.
 PENETRATION_CHECK_BELOW = wp.constant(1.0e-4)
-BOX_W = wp.constant(BOX)
-HALFSPACE_W = wp.constant(HALFSPACE)
+# The kind codes inside kernels.
+BOX_W = wp.constant(int(ShapeKind.BOX))
+HALFSPACE_W = wp.constant(int(ShapeKind.HALFSPACE))
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -405,9 +409,11 @@ def pair_distances_kernel(
     point_a: wp.array(dtype=wp.vec3),
     point_b: wp.array(dtype=wp.vec3),
 ):
-    """Signed distance and core closest points of pair i = (shape [i, 0], shape [i, 1]), per `Primitives`.
+    """Signed distance and core closest points of pair i = (shape [i, 0], shape [i, 1]), in the layout of
+    `scenes.primitives.Primitives` (kind codes: `ShapeKind`).
 
-    Unsupported pairs (box-box, box-half-space, half-space-half-space) give NaN; `pair_distances` refuses them.
+    Unsupported pairs (box-box, box-half-space, half-space-half-space) give NaN;
+    `scenes.primitives.pair_distances` refuses them.
     """
     i = wp.tid()
     flip = kind[i, 0] >= BOX_W  # put the point/segment core first
@@ -419,116 +425,3 @@ def pair_distances_kernel(
     distance[i] = dist - radius[i, 0] - radius[i, 1]
     point_a[i] = wp.where(flip, pb, pa)
     point_b[i] = wp.where(flip, pa, pb)
-
-
-@dataclasses.dataclass(frozen=True)
-class Primitives:
-    """N primitives as flat NumPy arrays, the layout `pair_distances_kernel` reads (one row per primitive).
-
-    kind      sphere       capsule    box                        half-space
-    p0        centre       end 0      centre                     a point on the plane
-    p1        centre       end 1      (unused)                   unit normal, into free space
-    quat      (unused)     (unused)   rotation box -> world,     (unused)
-                                      (x, y, z, w)
-    half_ext. (unused)     (unused)   half extents > 0           (unused)
-    radius    radius       radius     0 (> 0: a rounded box)     0
-    """
-
-    kind: np.ndarray  # (N,) int32
-    p0: np.ndarray  # (N, 3)
-    p1: np.ndarray  # (N, 3)
-    quat: np.ndarray  # (N, 4)
-    half_extents: np.ndarray  # (N, 3)
-    radius: np.ndarray  # (N,)
-
-    def __post_init__(self):
-        n = len(self.kind)
-        for field, width in (("p0", 3), ("p1", 3), ("quat", 4), ("half_extents", 3), ("radius", None)):
-            shape = np.shape(getattr(self, field))
-            if shape != ((n,) if width is None else (n, width)):
-                raise ValueError(f"Primitives.{field}: shape {shape} does not match {n} primitives")
-        if not np.isin(self.kind, list(KIND_NAMES)).all():
-            raise ValueError(f"Primitives.kind: unknown codes {set(np.unique(self.kind)) - set(KIND_NAMES)}")
-        if np.any(self.radius < 0.0):
-            raise ValueError("Primitives.radius: must be >= 0")
-        if np.any(self.half_extents[self.kind == BOX] <= 0.0):
-            raise ValueError("Primitives.half_extents: must be > 0 for boxes")
-
-    def __len__(self):
-        return len(self.kind)
-
-    @staticmethod
-    def _make(kind, n, p0=None, p1=None, quat=None, half_extents=None, radius=None):
-        zeros3 = np.zeros((n, 3))
-        identity = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
-        as3 = (lambda x: zeros3 if x is None else np.broadcast_to(np.asarray(x, np.float64), (n, 3)).copy())
-        return Primitives(
-            kind=np.full(n, kind, np.int32), p0=as3(p0), p1=as3(p1),
-            quat=identity if quat is None else np.broadcast_to(np.asarray(quat, np.float64), (n, 4)).copy(),
-            half_extents=as3(half_extents),
-            radius=np.zeros(n) if radius is None else np.broadcast_to(np.asarray(radius, np.float64), (n,)).copy(),
-        )
-
-    @staticmethod
-    def spheres(centres, radii) -> "Primitives":
-        centres = np.atleast_2d(centres)
-        return Primitives._make(SPHERE, len(centres), p0=centres, p1=centres, radius=radii)
-
-    @staticmethod
-    def capsules(p0, p1, radii) -> "Primitives":
-        p0 = np.atleast_2d(p0)
-        return Primitives._make(CAPSULE, len(p0), p0=p0, p1=p1, radius=radii)
-
-    @staticmethod
-    def boxes(centres, quats, half_extents) -> "Primitives":
-        centres = np.atleast_2d(centres)
-        return Primitives._make(BOX, len(centres), p0=centres, quat=quats, half_extents=half_extents)
-
-    @staticmethod
-    def halfspaces(normals, offsets) -> "Primitives":
-        """Free space n.x >= offset; normals are normalised here."""
-        normals = np.atleast_2d(np.asarray(normals, np.float64))
-        normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-        points = normals * np.broadcast_to(np.asarray(offsets, np.float64), (len(normals),))[:, None]
-        return Primitives._make(HALFSPACE, len(normals), p0=points, p1=normals)
-
-    @staticmethod
-    def concatenate(parts) -> "Primitives":
-        return Primitives(*(np.concatenate([getattr(p, f.name) for p in parts])
-                            for f in dataclasses.fields(Primitives)))
-
-
-def check_pairs(a: Primitives, b: Primitives):
-    """Raise ValueError unless a[i], b[i] is a supported pair for every i."""
-    if len(a) != len(b):
-        raise ValueError(f"pairs: {len(a)} first and {len(b)} second primitives")
-    bad = (a.kind >= BOX) & (b.kind >= BOX)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise ValueError(f"pairs: {KIND_NAMES[int(a.kind[i])]}-{KIND_NAMES[int(b.kind[i])]} (pair {i}) is not "
-                         "supported; one side must be a sphere or a capsule")
-
-
-def pair_distances(a: Primitives, b: Primitives, device=None):
-    """Signed distances (N,) and core closest points (N, 3), (N, 3) of the pairs a[i], b[i], in float32.
-
-    One launch of `pair_distances_kernel`; inputs go to the device and back (a convenience, not a hot path).
-    """
-    check_pairs(a, b)
-    n = len(a)
-
-    def both(field, dtype):
-        return wp.array(np.stack([getattr(a, field), getattr(b, field)], axis=1).astype(np.float32)
-                        if dtype is not wp.int32 else np.stack([a.kind, b.kind], axis=1).astype(np.int32),
-                        dtype=dtype, device=device)
-
-    distance = wp.empty(n, dtype=float, device=device)
-    point_a = wp.empty(n, dtype=wp.vec3, device=device)
-    point_b = wp.empty(n, dtype=wp.vec3, device=device)
-    wp.launch(
-        pair_distances_kernel, dim=n, device=device,
-        inputs=[both("kind", wp.int32), both("p0", wp.vec3), both("p1", wp.vec3), both("quat", wp.quat),
-                both("half_extents", wp.vec3), both("radius", float)],
-        outputs=[distance, point_a, point_b],
-    )
-    return distance.numpy(), point_a.numpy(), point_b.numpy()

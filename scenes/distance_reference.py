@@ -13,7 +13,8 @@ Signs follow `scenes.distance`: segment-box returns min over the segment of the 
 
 import numpy as np
 
-from scenes.distance import BOX, HALFSPACE, Primitives, check_pairs
+from scenes.distance import ShapeKind
+from scenes.primitives import Primitives, check_pairs
 
 SAMPLES = 65  # the bracket after sampling is 2 / 64 of the segment wide
 GOLDEN_STEPS = 70  # and shrinks by 0.618 per step: to below 1e-15 of the segment
@@ -139,26 +140,26 @@ def segment_halfspace_distance(p0, p1, normal, offset):
 
 
 # ---------------------------------------------------------------------------------------------------------------
-# Batches of pairs, as `scenes.distance.pair_distances`
+# Batches of pairs, as `scenes.primitives.pair_distances`
 # ---------------------------------------------------------------------------------------------------------------
 
 def pair_distances(a: Primitives, b: Primitives) -> np.ndarray:
     """Signed distances (N,) of the pairs a[i], b[i] (the same layout and kinds as the Warp kernel)."""
     check_pairs(a, b)
-    flip = a.kind >= BOX
+    flip = a.kind >= ShapeKind.BOX
     first = Primitives(*(np.where(flip.reshape((-1,) + (1,) * (np.ndim(x) - 1)), y, x)
                          for x, y in zip(_fields(a), _fields(b))))
     second = Primitives(*(np.where(flip.reshape((-1,) + (1,) * (np.ndim(x) - 1)), x, y)
                           for x, y in zip(_fields(a), _fields(b))))
     out = np.full(len(a), np.nan)
-    core = second.kind < BOX
+    core = second.kind < ShapeKind.BOX
     if core.any():
         out[core] = segment_segment_distance(first.p0[core], first.p1[core], second.p0[core], second.p1[core])
-    box = second.kind == BOX
+    box = second.kind == ShapeKind.BOX
     if box.any():
         out[box] = segment_box_distance(first.p0[box], first.p1[box], second.p0[box], second.quat[box],
                                         second.half_extents[box])
-    plane = second.kind == HALFSPACE
+    plane = second.kind == ShapeKind.HALFSPACE
     if plane.any():
         normal = second.p1[plane]
         offset = np.einsum("ij,ij->i", normal, second.p0[plane]) / np.linalg.norm(normal, axis=1)

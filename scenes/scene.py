@@ -189,6 +189,17 @@ class Scene:
         self._buffers: dict = {}
         self._model = None
 
+    def device_geometry(self, include_moving: bool = True) -> collision.GeometryArrays:
+        """The device geometry (capsules, boxes, floors and the pair lists; without the moving obstacles' pairs
+        unless include_moving), for kernels of other layers that evaluate the scene's pairs themselves (the QP
+        layer's closest points, the distance benchmark)."""
+        return self._geo if include_moving else self._geo_static
+
+    @property
+    def device_tree(self):
+        """The kinematic tree as device arrays (`kinematics.TreeArrays`), for `collision.place_capsules_kernel`."""
+        return self._tree
+
     @property
     def model(self):
         """The Newton model over all worlds (built on first use: distance checks and kinematic runs need none)."""

@@ -22,11 +22,13 @@ Pipeline per decision (no Python loop over worlds, candidates or samples):
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 
 import numpy as np
 import warp as wp
 
+from shields.base import ShieldConfig, ShieldResult
 from shields.kinematic import KinematicShield
 from shields.kinematic.kernels import kernels_for
 
@@ -35,8 +37,22 @@ wp.set_module_options({"enable_backward": False})
 
 K = kernels_for(wp.float32)
 
-REASON_SAFE, REASON_SELF, REASON_STATIC, REASON_MOVING, REASON_TORQUE, REASON_TIMEOUT = range(6)
-REASONS = ("safe", "self", "static", "moving", "torque", "timeout")
+
+
+class Reason(enum.IntEnum):
+    """Why a rollout was judged safe or not (`info["reason"]`, one per world)."""
+
+    SAFE = 0
+    SELF = 1  # a self-collision pair (or two robots) came closer than the safety distance
+    STATIC = 2  # a static obstacle
+    MOVING = 3  # a moving obstacle
+    TORQUE = 4  # the inverse-dynamics torque exceeded torque_scale x tau_max
+    TIMEOUT = 5  # not at rest within max_braking_time
+
+
+REASONS = tuple(r.name.lower() for r in Reason)
+# the codes as plain ints for the kernels
+REASON_SAFE, REASON_SELF, REASON_STATIC, REASON_MOVING, REASON_TORQUE, REASON_TIMEOUT = (int(r) for r in Reason)
 REST_VELOCITY = 0.01  # the reference code's standstill: |v| < 0.01 and |a| < 0.01 for all joints
 REST_ACCELERATION = 0.01
 
@@ -189,20 +205,58 @@ class Rollouts:
     qdd: wp.array
 
 
-class BrakingShield:
-    """The braking shield for a scene (`scenes.make(...)`), batched over its worlds, on the scene's device."""
+@dataclasses.dataclass(frozen=True)
+class BrakingConfig(ShieldConfig):
+    """The braking shield's options (section 4.5; defaults of the reference setup, Tables 4.2-4.5)."""
 
-    def __init__(self, scene, dt: float = 0.1, safety_distance: float = 0.01, checks_per_step: int = 3,
-                 torque_check: bool = False, torque_scale: float = 1.0, brake_acceleration_scale: float = 1.0,
-                 brake_jerk_scale: float = 1.0, max_braking_time: float = 2.0, check_moving: bool = True,
-                 torque_checks_per_step: int = 10):
-        for name, value, ok in (("dt", dt, dt > 0), ("safety_distance", safety_distance, safety_distance >= 0),
-                                ("checks_per_step", checks_per_step, int(checks_per_step) == checks_per_step
-                                 and checks_per_step >= 1),
-                                ("torque_scale", torque_scale, 0 < torque_scale <= 1),
-                                ("max_braking_time", max_braking_time, max_braking_time >= dt)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
+    safety_distance: float = 0.01  # m, for self, static and moving pairs
+    checks_per_step: int = 3  # distance samples per decision step of the rollout (100 Hz at dt 0.1 s's 30 Hz)
+    torque_check: bool = False  # also check the inverse-dynamics torques of the setpoints
+    torque_scale: float = 1.0  # torques must stay within torque_scale x tau_max (Table 4.5: 0.6)
+    brake_acceleration_scale: float = 1.0  # braking limits a_brake = scale x a_max (<= 1)
+    brake_jerk_scale: float = 1.0  # j_brake = scale x j_max (<= 1)
+    max_braking_time: float = 2.0  # s; a longer braking trajectory is unsafe (reference code)
+    check_moving: bool = True  # include moving obstacles (their forecast) in the rollout's checks
+    torque_checks_per_step: int = 10  # torque samples per step: torques are smooth but peak between samples
+
+    def validate(self, dt: float) -> None:
+        for name, value, ok in (("safety_distance", self.safety_distance, self.safety_distance >= 0),
+                                ("checks_per_step", self.checks_per_step, int(self.checks_per_step) ==
+                                 self.checks_per_step and self.checks_per_step >= 1),
+                                ("torque_scale", self.torque_scale, 0 < self.torque_scale <= 1),
+                                ("brake_acceleration_scale", self.brake_acceleration_scale,
+                                 0 < self.brake_acceleration_scale <= 1),
+                                ("brake_jerk_scale", self.brake_jerk_scale, 0 < self.brake_jerk_scale <= 1),
+                                ("max_braking_time", self.max_braking_time, self.max_braking_time >= dt),
+                                ("torque_checks_per_step", self.torque_checks_per_step,
+                                 int(self.torque_checks_per_step) == self.torque_checks_per_step
+                                 and self.torque_checks_per_step >= 0)):
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
                 raise ValueError(f"{name}: invalid value {value!r}")
+
+
+class BrakingShield:
+    """The braking shield for a scene (`scenes.make(...)`), batched over its worlds, on the scene's device.
+
+    Options come as a `BrakingConfig` and/or as its fields by keyword (keywords override the config)."""
+
+    name = "braking"
+    penalty = None
+
+    def __init__(self, scene, dt: float = 0.1, config: BrakingConfig | None = None, **options):
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt: invalid value {dt!r}")
+        try:
+            config = dataclasses.replace(config or BrakingConfig(), **options)
+        except TypeError as err:
+            raise ValueError(f"braking shield: {err}") from None
+        config.validate(dt)
+        self.config = config
+        safety_distance, checks_per_step = config.safety_distance, config.checks_per_step
+        torque_check, torque_scale = config.torque_check, config.torque_scale
+        brake_acceleration_scale, brake_jerk_scale = config.brake_acceleration_scale, config.brake_jerk_scale
+        max_braking_time, check_moving = config.max_braking_time, config.check_moving
+        torque_checks_per_step = config.torque_checks_per_step
         self.scene = scene
         self.device = scene.device
         self.dt = float(dt)
@@ -219,8 +273,8 @@ class BrakingShield:
         self.kinematic = KinematicShield(scene.limits, dt, device=self.device, dtype=np.float32)
         brake_limits = self.kinematic.limits.scaled(acceleration=brake_acceleration_scale, jerk=brake_jerk_scale)
         self._brake_shield = KinematicShield(brake_limits, dt, device=self.device, dtype=np.float32)
-        self._full = self.kinematic._joints
-        self._brake = self._brake_shield._joints
+        self._full = self.kinematic.joints
+        self._brake = self._brake_shield.joints
         self._clip = int(brake_acceleration_scale < 1.0 or brake_jerk_scale < 1.0)
         self._dynamics = None
         if self.torque_check:
@@ -313,11 +367,10 @@ class BrakingShield:
             raise ValueError(f"reset: world {w} starts in collision or closer than the safety distance "
                              f"({self.safety_distance} m): self {dn[bad[0], 0]:.4f} m, static {dn[bad[0], 1]:.4f} m")
 
-    def filter(self, state, action):
-        """(executed action (W, J), adjusted (W,), info) for setpoints state = (q, qd, qdd) and actions (W, J).
+    def filter(self, state, action) -> ShieldResult:
+        """The shield's decision for setpoints state = (q, qd, qdd) and actions (W, J).
 
-        info: `qdd_next` (the executed next accelerations, to step with directly), `min_distance` and
-        `braking_time` of the candidate's rollout, `reason` (codes into REASONS)."""
+        info: `min_distance` and `braking_time` of the candidate's rollout, `reason` (`Reason` codes)."""
         q, qd, qdd = state
         candidate, lo, hi = self.kinematic.next_acceleration_and_bounds(action, q, qd, qdd)
         roll = self.check(q, qd, qdd, candidate)
@@ -328,9 +381,8 @@ class BrakingShield:
         wp.launch(_choose_kernel, dim=(w, j),
                   inputs=[q, qd, qdd, candidate, lo, hi, roll.safe, self._full, self._brake, self._clip],
                   outputs=[qdd_next, executed, adjusted], device=self.device)
-        info = {"qdd_next": qdd_next, "min_distance": roll.min_distance, "braking_time": roll.braking_time,
-                "reason": roll.reason}
-        return executed, adjusted, info
+        info = {"min_distance": roll.min_distance, "braking_time": roll.braking_time, "reason": roll.reason}
+        return ShieldResult(executed, adjusted, qdd_next, info)
 
 
 @wp.kernel

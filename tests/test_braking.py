@@ -53,12 +53,13 @@ def test_backup_is_the_checked_braking_trajectory():
     shield.reset(q, qd, qdd)
     rng = np.random.default_rng(3)
     action = wp.array(rng.uniform(-1, 1, q.shape).astype(np.float32))
-    _, adjusted, info = shield.filter((q, qd, qdd), action)
+    decision = shield.filter((q, qd, qdd), action)
+    adjusted = decision.adjusted
     checked = shield.last.q.numpy()  # (W, S, J) samples of the candidate + braking rollout
     safe = shield.last.safe.numpy().astype(bool)
     assert safe.any()
     np.testing.assert_array_equal(adjusted.numpy() == 0, safe)
-    q, qd, qdd = shield.kinematic.step(q, qd, qdd, info["qdd_next"])
+    q, qd, qdd = shield.kinematic.step(q, qd, qdd, decision.qdd_next)
     checks = shield.checks_per_step
     for k in range(1, 4):  # brake from here on and compare with the checked samples
         a1 = shield.kinematic.braking_acceleration(q, qd, qdd)

@@ -1,4 +1,4 @@
-"""scenes.distance: Warp float32 against the float64 reference and against coal; hand-computed edge cases."""
+"""scenes.distance via scenes.primitives: Warp float32 against the float64 reference and coal; edge cases."""
 
 import coal
 import numpy as np
@@ -7,7 +7,9 @@ import warp as wp
 
 from scenes import distance as dist
 from scenes import distance_reference as ref
-from scenes.distance import Primitives
+from scenes import primitives as prim
+from scenes.distance import ShapeKind
+from scenes.primitives import Primitives
 
 DEVICE = "cpu"
 TOL = 1e-5  # m: the accuracy the braking shield needs
@@ -71,7 +73,7 @@ def _shift(p: Primitives, delta) -> Primitives:
 def _to_near_contact(rng, a, b, fraction=0.3):
     """Move a fraction of the separated pairs to gaps in [-0.01, 0.01] m: translating A by -delta along the unit
     vector between the core closest points lowers the distance by exactly delta (convex cores)."""
-    d, pa, pb = dist.pair_distances(a, b, DEVICE)
+    d, pa, pb = prim.pair_distances(a, b, DEVICE)
     gap = np.linalg.norm(pa - pb, axis=1)
     pick = (rng.random(len(d)) < fraction) & (d > 0.02) & (gap > 1e-3)
     target = rng.uniform(-0.01, 0.01, len(d))
@@ -121,7 +123,7 @@ def test_random_pairs_match_reference(kinds):
     """Measured (CPU): max |diff| 6e-7 m (sphere-box), 5e-7 m (capsule-box), < 4e-7 m elsewhere; 4000 pairs each."""
     rng = np.random.default_rng(sum(map(ord, "".join(kinds))))
     a, b = random_pairs(rng, *kinds, N_RANDOM)
-    d_warp, _, _ = dist.pair_distances(a, b, DEVICE)
+    d_warp, _, _ = prim.pair_distances(a, b, DEVICE)
     d_ref = ref.pair_distances(a, b)
     cover = _coverage(d_ref)
     assert cover["separated"] > 0.4 and cover["penetrating"] > 0.03 and cover["near"] > 0.05, cover
@@ -138,8 +140,8 @@ def test_flipped_pairs_give_the_same_answer():
     a, b = random_pairs(rng, "capsule", "box", 500)
     c, h = random_pairs(rng, "sphere", "halfspace", 500)
     first, second = Primitives.concatenate([a, c]), Primitives.concatenate([b, h])
-    d, pa, pb = dist.pair_distances(first, second, DEVICE)
-    d_flipped, pa_flipped, pb_flipped = dist.pair_distances(second, first, DEVICE)
+    d, pa, pb = prim.pair_distances(first, second, DEVICE)
+    d_flipped, pa_flipped, pb_flipped = prim.pair_distances(second, first, DEVICE)
     np.testing.assert_array_equal(d_flipped, d)
     np.testing.assert_array_equal(pa_flipped, pb)
     np.testing.assert_array_equal(pb_flipped, pa)
@@ -171,7 +173,7 @@ def test_nearly_parallel_segments_match_reference():
     q1 = q0 + length_q[:, None] * v
     a = _float32(Primitives.capsules(p0, p1, 0.02))
     b = _float32(Primitives.capsules(q0, q1, 0.02))
-    d_warp, _, _ = dist.pair_distances(a, b, DEVICE)
+    d_warp, _, _ = prim.pair_distances(a, b, DEVICE)
     d_ref = ref.pair_distances(a, b)
     assert np.mean(d_ref > 0.0) > 0.8
     assert np.abs(d_warp - d_ref).max() <= TOL
@@ -191,7 +193,7 @@ def test_segments_nearly_parallel_to_box_faces_match_reference():
     height = b.half_extents[np.arange(n), axis] + rng.uniform(-0.05, 0.2, n)
     start = b.p0 + tilt * height[:, None] + (rotation @ rng.uniform(-0.3, 0.3, (n, 3, 1)))[..., 0]
     a = _float32(Primitives.capsules(start, start + rng.uniform(0.0, 0.6, (n, 1)) * d, 0.02))
-    d_warp, _, _ = dist.pair_distances(a, b, DEVICE)
+    d_warp, _, _ = prim.pair_distances(a, b, DEVICE)
     d_ref = ref.pair_distances(a, b)
     cover = _coverage(d_ref)
     assert cover["separated"] > 0.3 and cover["penetrating"] > 0.1, cover
@@ -224,7 +226,7 @@ def test_segments_with_ends_on_box_faces_edges_and_corners_match_reference():
     b = _float32(Primitives.boxes(boxes.p0, quat, h))
     a = _float32(Primitives.capsules(np.einsum("nij,nj->ni", rotation, p0) + b.p0,
                                      np.einsum("nij,nj->ni", rotation, p1) + b.p0, 0.0))
-    d_warp, _, _ = dist.pair_distances(a, b, DEVICE)
+    d_warp, _, _ = prim.pair_distances(a, b, DEVICE)
     d_ref = ref.pair_distances(a, b)
     assert np.mean(d_ref < -TOL) > 0.2 and np.mean(np.abs(d_ref) < 1e-6) > 0.05
     assert np.abs(d_warp - d_ref).max() <= TOL
@@ -245,11 +247,11 @@ def _frame_with_z(direction):
 
 
 def _coal_shape(p: Primitives, i):
-    if p.kind[i] == dist.BOX:
+    if p.kind[i] == ShapeKind.BOX:
         rotation = ref.quat_to_matrix(p.quat[i : i + 1])[0]
         return coal.Box(*(2.0 * p.half_extents[i])), coal.Transform3s(rotation, p.p0[i])
     centre = (p.p0[i] + p.p1[i]) / 2
-    if p.kind[i] == dist.SPHERE:
+    if p.kind[i] == ShapeKind.SPHERE:
         return coal.Sphere(p.radius[i]), coal.Transform3s(np.eye(3), centre)
     axis = p.p1[i] - p.p0[i]
     # coal.Capsule(radius, lz) takes the full length lz of the segment, along its local z axis
@@ -279,7 +281,7 @@ def test_random_pairs_match_coal(kinds):
     rng = np.random.default_rng(100 + sum(map(ord, "".join(kinds))))
     a, b = random_pairs(rng, *kinds, N_COAL)
     d_coal = coal_distances(a, b)
-    d_warp, _, _ = dist.pair_distances(a, b, DEVICE)
+    d_warp, _, _ = prim.pair_distances(a, b, DEVICE)
     separated, penetrating = d_coal > TOL, d_coal < -TOL
     assert separated.mean() > 0.4 and penetrating.mean() > 0.03
     assert np.abs(d_warp - d_coal)[separated].max() <= TOL
@@ -364,7 +366,7 @@ def _box_edge_pairs(radius):
 @pytest.mark.parametrize("radius", [0.0, 0.05])
 def test_capsule_edge_cases(radius):
     a, b, expected = _capsule_edge_pairs(radius)
-    d, _, _ = dist.pair_distances(a, b, DEVICE)
+    d, _, _ = prim.pair_distances(a, b, DEVICE)
     for (name, *_), got, want in zip(CAPSULE_CASES, d, expected):
         assert abs(got - want) <= 1e-6, f"{name}: {got} != {want}"
     np.testing.assert_allclose(ref.pair_distances(a, b), expected, atol=1e-10)
@@ -373,7 +375,7 @@ def test_capsule_edge_cases(radius):
 @pytest.mark.parametrize("radius", [0.0, 0.05])
 def test_box_edge_cases(radius):
     a, b, expected = _box_edge_pairs(radius)
-    d, _, _ = dist.pair_distances(a, b, DEVICE)
+    d, _, _ = prim.pair_distances(a, b, DEVICE)
     for (name, *_), got, want in zip(BOX_CASES, d, expected):
         assert abs(got - want) <= 2e-6, f"{name}: {got} != {want}"
     np.testing.assert_allclose(ref.pair_distances(a, b), expected, atol=1e-9)
@@ -387,7 +389,7 @@ def test_halfspace_edge_cases():
                                    0.05)
     slope = Primitives.halfspaces([(1, 1, 0)] * 2, [0.0, 0.5])
     points = Primitives.spheres([(1, 0, 0), (0, 0, 7)], 0.0)
-    d, _, _ = dist.pair_distances(Primitives.concatenate([capsules, points]),
+    d, _, _ = prim.pair_distances(Primitives.concatenate([capsules, points]),
                                   Primitives.concatenate([floor, slope]), DEVICE)
     np.testing.assert_allclose(d, [0.15, -0.15, -0.05, np.sqrt(0.5), -0.5], atol=1e-6)
 
@@ -400,10 +402,10 @@ def test_closest_points_lie_on_the_cores_and_give_the_distance():
     rng = np.random.default_rng(21)
     pairs = [random_pairs(rng, *kinds, 1000) for kinds in PAIR_KINDS]
     a, b = Primitives.concatenate([p[0] for p in pairs]), Primitives.concatenate([p[1] for p in pairs])
-    d, pa, pb = dist.pair_distances(a, b, DEVICE)
+    d, pa, pb = prim.pair_distances(a, b, DEVICE)
     core = d + a.radius + b.radius
     assert np.abs(ref.point_segment_distance(pa, a.p0, a.p1)).max() <= TOL  # on A's segment
-    segment, box, plane = b.kind < dist.BOX, b.kind == dist.BOX, b.kind == dist.HALFSPACE
+    segment, box, plane = b.kind < ShapeKind.BOX, b.kind == ShapeKind.BOX, b.kind == ShapeKind.HALFSPACE
     assert np.abs(ref.point_segment_distance(pb[segment], b.p0[segment], b.p1[segment])).max() <= TOL
     assert np.abs(ref.point_box_distance(pb[box], b.p0[box], b.quat[box], b.half_extents[box])).max() <= TOL
     assert np.abs(np.einsum("ij,ij->i", pb[plane] - b.p0[plane], b.p1[plane])).max() <= TOL
@@ -490,11 +492,11 @@ def test_bad_pairs_are_refused():
     floor = Primitives.halfspaces([(0, 0, 1)], 0.0)
     sphere = Primitives.spheres([(0, 0, 2)], 0.1)
     with pytest.raises(ValueError, match="box-box"):
-        dist.pair_distances(box, box, DEVICE)
+        prim.pair_distances(box, box, DEVICE)
     with pytest.raises(ValueError, match="halfspace-box"):
         ref.pair_distances(floor, box)
     with pytest.raises(ValueError, match="first and"):
-        dist.pair_distances(Primitives.concatenate([sphere, sphere]), box, DEVICE)
+        prim.pair_distances(Primitives.concatenate([sphere, sphere]), box, DEVICE)
     with pytest.raises(ValueError, match="radius"):
         Primitives.spheres([(0, 0, 0)], -0.1)
     with pytest.raises(ValueError, match="half_extents"):

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-import scenes
-from scenes.policies import RandomPolicy, make_policy
+from benchmark.agents import RandomPolicy, make_policy
+from benchmark.envs import make_env
 
 
 def _run(env, policy, steps):
@@ -22,7 +22,7 @@ def _run(env, policy, steps):
 @pytest.mark.parametrize("name, targets", [("one_iiwa", "single"), ("two_iiwas", "alternating"),
                                            ("three_iiwas", "simultaneous"), ("armar6", "simultaneous")])
 def test_reach_env_shapes_and_episodes(name, targets):
-    env = scenes.make_env(name, targets=targets, shield="kinematic", num_worlds=4, seed=1, episode_seconds=1.0)
+    env = make_env(name, targets=targets, shield="kinematic", num_worlds=4, seed=1, episode_seconds=1.0)
     obs = env.reset()
     k = env.num_arms if targets == "simultaneous" else 1
     assert obs.shape == (4, 3 * env.num_actions + 6 * k) == (4, env.observation_size)
@@ -36,7 +36,7 @@ def test_reach_env_shapes_and_episodes(name, targets):
 
 def test_finished_episodes_come_as_arrays_with_per_episode_views():
     """info["episodes"] holds one row per world that finished in the step; its Episode views agree with it."""
-    env = scenes.make_env("one_iiwa", shield="braking", num_worlds=5, seed=3, episode_seconds=0.5)
+    env = make_env("one_iiwa", shield="braking", num_worlds=5, seed=3, episode_seconds=0.5)
     env.reset()
     rng = np.random.default_rng(0)
     for step in range(1, 6):
@@ -56,7 +56,7 @@ def test_finished_episodes_come_as_arrays_with_per_episode_views():
 def test_a_collision_ends_the_episode_and_dates_it():
     """Without collision checks a random agent collides; such an episode ends at the step of its first
     collision, so its time until collision is its length; episodes that time out have none."""
-    env = scenes.make_env("one_iiwa", shield="kinematic", num_worlds=8, seed=4, episode_seconds=3.0)
+    env = make_env("one_iiwa", shield="kinematic", num_worlds=8, seed=4, episode_seconds=3.0)
     env.reset()
     rng = np.random.default_rng(1)
     for _ in range(60):
@@ -71,7 +71,7 @@ def test_a_collision_ends_the_episode_and_dates_it():
 
 
 def test_targets_sit_where_a_collision_free_pose_puts_a_tip():
-    env = scenes.make_env("two_iiwas", targets="simultaneous", num_worlds=3, seed=2)
+    env = make_env("two_iiwas", targets="simultaneous", num_worlds=3, seed=2)
     tips = env.scene.tip_positions(env.goal_q[:, 0]).numpy()[:, 0]
     np.testing.assert_allclose(tips[:, 0], env.target.numpy()[:, 0], atol=1e-5)
     d = env.scene.distances(env.goal_q[:, 0]).numpy()
@@ -79,7 +79,7 @@ def test_targets_sit_where_a_collision_free_pose_puts_a_tip():
 
 
 def test_scripted_reach_reaches_targets_and_reward_follows_progress():
-    env = scenes.make_env("one_iiwa", shield="braking", num_worlds=8, seed=3, episode_seconds=8.0)
+    env = make_env("one_iiwa", shield="braking", num_worlds=8, seed=3, episode_seconds=8.0)
     episodes = _run(env, make_policy("scripted_reach", env), 81)
     tps = np.mean([e.targets_per_second for e in episodes])
     print(f"\nscripted_reach with the braking shield: {tps:.2f} targets per second")
@@ -89,11 +89,11 @@ def test_scripted_reach_reaches_targets_and_reward_follows_progress():
 
 
 def test_shields_change_what_happens():
-    kin = _run(scenes.make_env("one_iiwa", shield="kinematic", num_worlds=16, seed=4, episode_seconds=3.0),
+    kin = _run(make_env("one_iiwa", shield="kinematic", num_worlds=16, seed=4, episode_seconds=3.0),
                RandomPolicy(7), 31)
-    brk = _run(scenes.make_env("one_iiwa", shield="braking", num_worlds=16, seed=4, episode_seconds=3.0),
+    brk = _run(make_env("one_iiwa", shield="braking", num_worlds=16, seed=4, episode_seconds=3.0),
                RandomPolicy(7), 31)
-    none = _run(scenes.make_env("one_iiwa", shield="none", num_worlds=16, seed=4, episode_seconds=3.0),
+    none = _run(make_env("one_iiwa", shield="none", num_worlds=16, seed=4, episode_seconds=3.0),
                 RandomPolicy(7), 31)
     collided = lambda eps: np.mean([any(e.collision.values()) for e in eps])  # noqa: E731
     assert collided(brk) == 0.0 and collided(kin) > 0.3
@@ -103,7 +103,7 @@ def test_shields_change_what_happens():
 
 
 def test_velocity_task_and_penalties():
-    env = scenes.make_env("one_iiwa", task="velocity", shield="none", penalty="hard", num_worlds=8, seed=5,
+    env = make_env("one_iiwa", task="velocity", shield="none", penalty="hard", num_worlds=8, seed=5,
                           episode_seconds=2.0)
     obs = env.reset()
     assert obs.shape == (8, 21)
@@ -112,7 +112,7 @@ def test_velocity_task_and_penalties():
         obs, reward, term, trunc, info = env.step(np.ones((8, 7), np.float32))  # accelerate without limits
         rewards.append(reward.numpy().copy())
     assert np.min(rewards[-1]) == 0.0  # limits violated: hard penalty zeroes the reward
-    kin = scenes.make_env("one_iiwa", task="velocity", shield="kinematic", num_worlds=8, seed=5)
+    kin = make_env("one_iiwa", task="velocity", shield="kinematic", num_worlds=8, seed=5)
     kin.reset()
     for _ in range(20):
         _, reward, _, _, _ = kin.step(np.ones((8, 7), np.float32))
@@ -121,12 +121,12 @@ def test_velocity_task_and_penalties():
 
 def test_unknown_names_list_the_valid_ones():
     with pytest.raises(ValueError, match="unknown shield 'magic'; valid shields: none, kinematic, qp, braking, penalty_soft, penalty_hard"):
-        scenes.make_env("one_iiwa", shield="magic")
+        make_env("one_iiwa", shield="magic")
     with pytest.raises(ValueError, match="unknown task 'dance'"):
-        scenes.make_env("one_iiwa", task="dance")
+        make_env("one_iiwa", task="dance")
     with pytest.raises(ValueError, match="unknown targets 'all'"):
-        scenes.make_env("one_iiwa", targets="all")
-    env = scenes.make_env("one_iiwa")
+        make_env("one_iiwa", targets="all")
+    env = make_env("one_iiwa")
     with pytest.raises(ValueError, match="unknown policy 'genius'"):
         make_policy("genius", env)
     with pytest.raises(ValueError, match=r"action: expected shape"):
@@ -136,7 +136,7 @@ def test_unknown_names_list_the_valid_ones():
 def test_same_seed_same_episodes():
     runs = []
     for _ in range(2):
-        env = scenes.make_env("two_iiwas", shield="braking", num_worlds=4, seed=6, episode_seconds=2.0)
+        env = make_env("two_iiwas", shield="braking", num_worlds=4, seed=6, episode_seconds=2.0)
         rng = np.random.default_rng(0)
         env.reset()
         for _ in range(25):
@@ -146,7 +146,7 @@ def test_same_seed_same_episodes():
 
 
 def test_dynamic_fidelity_env_measures_torques():
-    env = scenes.make_env("one_iiwa", shield="braking", num_worlds=2, seed=7, fidelity="dynamic",
+    env = make_env("one_iiwa", shield="braking", num_worlds=2, seed=7, fidelity="dynamic",
                           episode_seconds=1.0)
     episodes = _run(env, make_policy("random", env), 11)
     assert episodes and all(isinstance(e.torque_violation, bool) for e in episodes)
@@ -156,7 +156,7 @@ def test_dynamic_fidelity_env_measures_torques():
 def test_pettingzoo_parallel_api():
     from pettingzoo.test import parallel_api_test
 
-    from scenes.parallel_env import make_parallel_env
+    from benchmark.envs.parallel import make_parallel_env
 
     for scene, options in (("two_iiwas", {}), ("human", {}), ("three_iiwas", {"single_agent": True})):
         env = make_parallel_env(scene, episode_seconds=1.0, **options)
@@ -168,10 +168,10 @@ def test_pettingzoo_parallel_api():
 def test_rsl_rl_ppo_learns_velocity_maximisation():
     from rsl_rl.runners import OnPolicyRunner
 
-    from benchmark.rsl import RslVecEnv, ppo_config
+    from benchmark.envs.rsl import RslVecEnv, ppo_config
 
     torch.manual_seed(0)
-    env = scenes.make_env("one_iiwa", task="velocity", shield="kinematic", num_worlds=64, seed=0,
+    env = make_env("one_iiwa", task="velocity", shield="kinematic", num_worlds=64, seed=0,
                           episode_seconds=5.0)
     venv = RslVecEnv(env)
     with contextlib.redirect_stdout(io.StringIO()):

@@ -8,7 +8,7 @@ import robots
 from robots.spec import JointLimits
 from shields.kinematic import KinematicShield
 from shields.kinematic import reference as ref
-from tests.kinematic_cases import feasible_states, normalised_excess, random_limits, random_states
+from benchmark.perf.kinematic_cases import feasible_states, normalised_excess, random_limits, random_states
 
 DTS = (0.005, 0.05, 0.1)
 

@@ -6,7 +6,7 @@ import pytest
 import robots
 from shields.kinematic import KinematicShield
 from shields.kinematic import reference as ref
-from tests.kinematic_cases import random_states
+from benchmark.perf.kinematic_cases import random_states
 
 klimits = pytest.importorskip("klimits")
 ruckig = pytest.importorskip("ruckig")

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from benchmark import runner
+from benchmark import leaderboard, runner
 from benchmark.cli import app
 
 
 def _cfg(**kw):
     base = dict(scene="one_iiwa", shield="braking", policy="random", episodes=4, worlds=4, episode_seconds=1.0)
-    return runner.RunConfig(**(base | kw))
+    return runner.RunConfig.make(**(base | kw))
 
 
 def test_rows_are_reproducible_and_carry_provenance(tmp_path):
@@ -50,7 +50,7 @@ def test_resume_skips_finished_rows_and_interruption_keeps_them(tmp_path, monkey
 def test_leaderboard_confidence_intervals(tmp_path):
     cfg = _cfg(shield="kinematic")
     runner.run(cfg, [0, 1, 2], tmp_path)
-    table = runner.leaderboard(runner.load_all(tmp_path))
+    table = leaderboard.aggregate(runner.load_all(tmp_path))
     assert len(table) == 1 and table[0]["seeds"] == 3 and table[0]["episodes"] == 12
     rows = runner.read_rows(tmp_path / "one_iiwa.csv")
     values = [r["collision_any"] for r in rows]

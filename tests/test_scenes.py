@@ -175,8 +175,9 @@ def test_moving_obstacles_are_seeded(built):
         c = scenes.make(name, num_worlds=3, fidelity="kinematic", seed=6)
         for s in (a, b, c):
             s.moving.reset()
+            mover = _mover(s)
             for _ in range(12):
-                s.moving.step(0.1)
+                mover(0.1)
         oa, ob, oc = (s.moving.observation().numpy() for s in (a, b, c))
         np.testing.assert_array_equal(oa, ob)
         assert not np.allclose(oa, oc)
@@ -213,13 +214,26 @@ def test_ball_would_hit_the_aimed_point(built):
     assert not np.allclose(s.moving.start.numpy(), start)
 
 
+def _mover(scene):
+    """What advances the scene's moving obstacles by dt: themselves, or (the human) the human agent."""
+    if scene.moving.autonomous:
+        return scene.moving.step
+    from benchmark.agents import HumanReachAgent
+
+    agent = HumanReachAgent(scene.moving, 0.1, seed=scene.seed)
+    agent.reset()
+    return agent.step
+
+
 def test_human_moves_within_its_limits(built):
     s = _scene(built, "human", worlds=4)
     s.moving.reset()
+    assert not s.moving.autonomous  # the scene holds the body; an agent moves it
     lim = s.human.robot.limits
+    step = _mover(s)
     qs = []
     for _ in range(40):
-        s.moving.step(0.1)
+        step(0.1)
         qs.append(s.moving.q.numpy())
         assert np.all(np.abs(s.moving.qd.numpy()) <= lim.velocity_max + 1e-4)
     qs = np.array(qs)

@@ -36,8 +36,8 @@ def _states(scene, shield, rng, warmup_steps: int = 10):
     shield.reset(q, qd, qdd)
     for _ in range(warmup_steps):
         action = wp.array(rng.uniform(-1, 1, q.shape).astype(np.float32), device=scene.device)
-        _, _, info = shield.filter((q, qd, qdd), action)
-        q, qd, qdd = shield.kinematic.step(q, qd, qdd, info["qdd_next"])
+        decision = shield.filter((q, qd, qdd), action)
+        q, qd, qdd = shield.kinematic.step(q, qd, qdd, decision.qdd_next)
     return q, qd, qdd
 
 

@@ -31,6 +31,8 @@ class Row:
 def run(scene_name: str, worlds=(1, 64, 4096), samples: int = 30, device: str = "cpu", min_seconds: float = 0.5,
         seed: int = 0):
     scene = scenes.make(scene_name, num_worlds=1, device=device, fidelity="kinematic", seed=seed)
+    if scene.tree.num_q != scene.num_joints:
+        raise ValueError(f"perf distance: {scene_name} has a human; time a scene without one")
     rng = np.random.default_rng(seed)
     low, high = scene.position_range()
     counts = scene.pairs.counts()
@@ -38,20 +40,20 @@ def run(scene_name: str, worlds=(1, 64, 4096), samples: int = 30, device: str = 
     rows = []
     for w in worlds:
         q = wp.array(rng.uniform(low, high, (w, samples, scene.num_joints)).astype(np.float32), device=device)
-        scene.distances(q, include_moving=False)  # allocates the scratch buffers
-        buf = scene._buffers
         n = w * samples
-        packed, links, p0, p1 = buf["packed"], buf["links"], buf["p0"], buf["p1"]
+        packed = q.reshape((n, scene.num_joints))  # no human in the static scenes: the tree's joints are the robots'
+        links = wp.empty((n, len(scene.tree.link_names)), dtype=wp.transform, device=device)
+        p0, p1 = (wp.empty((n, len(scene.capsules.link)), dtype=wp.vec3, device=device) for _ in range(2))
         m0 = wp.zeros((n, 1), dtype=wp.vec3, device=device)
         mr = wp.zeros((n, 1), dtype=wp.float32, device=device)
         dist = wp.empty((n, 3), dtype=wp.float32, device=device)
         pair = wp.empty((n, 3), dtype=wp.int32, device=device)
-        geo = scene._geo_static
+        geo = scene.device_geometry(include_moving=False)
 
         every = wp.empty(0, dtype=wp.int32, device=device)
 
         def fk():
-            wp.launch(collision.place_capsules_kernel, dim=n, inputs=[scene._tree, scene._geo, packed, samples,
+            wp.launch(collision.place_capsules_kernel, dim=n, inputs=[scene.device_tree, scene.device_geometry(), packed, samples,
                                                                       every], outputs=[links, p0, p1], device=device)
 
         def pairs():

@@ -13,7 +13,7 @@ import itertools
 import torch
 import warp as wp
 
-import scenes
+from benchmark.envs import make_env
 from benchmark.perf.timing import seconds_per_call
 
 
@@ -34,7 +34,7 @@ def run(scene: str, shield: str, worlds=(1, 64, 4096), device: str = "cpu", min_
         task: str = "reach", fidelity: str = "kinematic"):
     rows = []
     for w in worlds:
-        env = scenes.make_env(scene, task=task, shield=shield, num_worlds=w, device=device, fidelity=fidelity)
+        env = make_env(scene, task=task, shield=shield, num_worlds=w, device=device, fidelity=fidelity)
         tdev = "cuda" if env.device.is_cuda else "cpu"
         obs = env.reset()
         policy = _policy(env.observation_size, env.num_actions, tdev)

@@ -1,6 +1,6 @@
 """The kinematic shield on a CUDA device: the same answers as on the CPU, the guarantee, then throughput.
 
-Usage (on a machine with a GPU, see ../shared/GPU.md): python -m benchmark.perf.gpu_kinematic [--out DIR]
+Usage (on a machine with a GPU): python -m benchmark.perf.gpu_kinematic [--out DIR]
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import warp as wp
 from benchmark import machine
 from benchmark.perf import kinematic
 from shields.kinematic import KinematicShield
-from tests.kinematic_cases import feasible_states, normalised_excess, random_limits, random_states
+from benchmark.perf.kinematic_cases import feasible_states, normalised_excess, random_limits, random_states
 
 
 def same_answers(device: str, dt: float = 0.1) -> float:

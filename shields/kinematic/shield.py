@@ -54,6 +54,12 @@ class KinematicShield:
     def num_joints(self) -> int:
         return self.limits.num_joints
 
+    @property
+    def joints(self) -> wp.array:
+        """The per-joint limits as the kernels read them: (J,) structs of `kernels_for(self.scalar).Joint`, for
+        other kernels built on the mapping (the braking shield's rollouts)."""
+        return self._joints
+
     # ------------------------------------------------------------------------------------------------------
     def _inputs(self, **arrays):
         converted, kind, shape = [], None, None

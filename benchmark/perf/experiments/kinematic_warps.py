@@ -6,7 +6,10 @@ Compile first on any machine:  python benchmark/perf/experiments/kinematic_warps
 (CUDA code into .gpu/cache), then on the GPU, with .gpu/cache copied to /tmp/wcache:
 python benchmark/perf/experiments/kinematic_warps.py
 """
-import sys, time, numpy as np, warp as wp
+import sys
+import time
+import numpy as np
+import warp as wp
 wp.config.quiet = True
 if "--precompile" in sys.argv:
     wp.config.kernel_cache_dir = ".gpu/cache"
@@ -60,7 +63,7 @@ def timeit(fn):
 
 arrs = [wp.array(x, device=device) for x in (p, v, a)]
 lo_w, hi_w = wp.empty((W, J), device=device), wp.empty((W, J), device=device)
-print(f"A0 old (W,J) launch, trajectory states: {timeit(lambda: wp.launch(wmajor_kernel, dim=(W, J), inputs=[*arrs, sh._joints], outputs=[lo_w, hi_w], device=device)):.3e} joint-bounds/s", flush=True)
+print(f"A0 old (W,J) launch, trajectory states: {timeit(lambda: wp.launch(wmajor_kernel, dim=(W, J), inputs=[*arrs, sh.joints], outputs=[lo_w, hi_w], device=device)):.3e} joint-bounds/s", flush=True)
 print(f"A shield.bounds (joint-major launch), trajectory states: {timeit(lambda: sh.bounds(*arrs)):.3e} joint-bounds/s", flush=True)
 lo, hi = (x.numpy() for x in sh.bounds(*arrs))
 L = sh.limits
@@ -73,7 +76,7 @@ rest = [wp.array(x, device=device) for x in (z, z, z)]
 print(f"C (W,J) rest states: {timeit(lambda: sh.bounds(*rest)):.3e}", flush=True)
 T = [wp.array(np.ascontiguousarray(x.T), device=device) for x in (p, v, a)]
 lo_t, hi_t = wp.empty((J, W), device=device), wp.empty((J, W), device=device)
-run = lambda arrs3: wp.launch(jmajor_kernel, dim=(J, W), inputs=[*arrs3, sh._joints], outputs=[lo_t, hi_t], device=device)
+run = lambda arrs3: wp.launch(jmajor_kernel, dim=(J, W), inputs=[*arrs3, sh.joints], outputs=[lo_t, hi_t], device=device)
 print(f"B (J,W) trajectory states: {timeit(lambda: run(T)):.3e}", flush=True)
 order = np.argsort(slow.T, axis=1, kind="stable")
 S = [wp.array(np.take_along_axis(np.ascontiguousarray(x.T), order, axis=1), device=device) for x in (p, v, a)]

@@ -1,8 +1,7 @@
-"""rsl-rl 5.x's `VecEnv` over a batched shieldbench environment, and a small PPO configuration for it."""
+"""rsl-rl's `VecEnv` over a batched shieldbench environment, and a small PPO configuration for it."""
 
 from __future__ import annotations
 
-import numpy as np
 import torch
 import warp as wp
 from rsl_rl.env import VecEnv
@@ -41,7 +40,7 @@ class RslVecEnv(VecEnv):
                 "/episode/collision": float(episodes.any_collision.mean()),
                 "/episode/adjustment_rate": float(episodes.adjustment_rate.mean()),
                 "/episode/reward": float(episodes.reward.mean()),
-            }
+            } | {f"/episode/reward/{name}": float(v.mean()) for name, v in episodes.reward_terms.items()}
         rewards = wp.to_torch(reward).clone()
         self.reward_sum += float(rewards.mean())
         self.reward_steps += 1

@@ -1,11 +1,8 @@
-"""Policies: callables from an observation (W, obs_size) to actions (W, J) in [-1, 1].
+"""`ScriptedReach`: a joint-space reaching controller without any training.
 
-- `RandomPolicy`: uniform actions (the random agent of the thesis' evaluations).
-- `ScriptedReach`: a joint-space reaching controller without any training: every target is placed by a random
-  collision-free pose (an inverse-kinematics solution by construction), and each arm is driven towards the pose
-  of its target by a PD law on the joint accelerations, mapped into the action range through the kinematic
-  shield's bounds.
-Trained policies (rsl-rl checkpoints) are torch modules with the same call signature.
+Every target is placed by a random collision-free pose (an inverse-kinematics solution by construction), and
+each arm is driven towards the pose of its target by a PD law on the joint accelerations, mapped into the action
+range through the kinematic mapping's bounds (eq. 3.5).
 """
 
 from __future__ import annotations
@@ -15,15 +12,6 @@ import numpy as np
 from scenes.kinematics import FIXED
 
 KP, KD = 16.0, 8.0  # 1/s^2, 1/s: desired acceleration = KP (goal - q) - KD qd, critically damped
-
-
-class RandomPolicy:
-    def __init__(self, num_actions: int, seed: int = 0):
-        self.num_actions = num_actions
-        self.rng = np.random.default_rng(seed)
-
-    def __call__(self, obs):
-        return self.rng.uniform(-1.0, 1.0, (obs.shape[0], self.num_actions)).astype(np.float32)
 
 
 def arm_joints(scene) -> list[np.ndarray]:
@@ -62,16 +50,3 @@ class ScriptedReach:
         desired = KP * (self.goal() - q) - KD * qd
         width = np.maximum(hi - lo, 1e-6)
         return np.clip(2.0 * (desired - lo) / width - 1.0, -1.0, 1.0).astype(np.float32)
-
-
-POLICIES = ("random", "scripted_reach")
-
-
-def make_policy(name: str, env, seed: int = 0):
-    if name == "random":
-        return RandomPolicy(env.num_actions, seed)
-    if name == "scripted_reach":
-        return ScriptedReach(env)
-    raise ValueError(f"unknown policy {name!r}; valid policies: {', '.join(POLICIES)}")
-
-

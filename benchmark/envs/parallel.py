@@ -4,7 +4,7 @@ Agents are the scene's robots (`iiwa_0` ... `iiwa_2`, `armar6`) and, in the huma
 then drive the human's arms through its kinematic shield instead of the scripted reaching controller. With
 `single_agent=True` the robots are driven as one agent, `robots`, as the thesis does for two and three arms.
 Every agent observes the world's full observation (plus, for the human, its own joint state) and receives the
-shared reward; both views step the same batched core (`scenes.env.BatchedEnv` with one world).
+shared reward; both views step the same batched core (`benchmark.envs.BatchedEnv` with one world).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import gymnasium
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from scenes.env import make_env
+from benchmark.envs.core import make_env
 
 
 class SceneParallelEnv(ParallelEnv):
@@ -33,14 +33,12 @@ class SceneParallelEnv(ParallelEnv):
         self.possible_agents = list(self._slices)
         self.agents = []
         self._seed = seed
-        self._human_action = None
-        if self._human:
-            scene_obj.moving.action = self._drive_human
 
-    def _drive_human(self, human):
+    def _set_human_action(self, action: np.ndarray):
+        """The human agent's next action (8,) in [-1, 1]; it replaces the scripted human's."""
         import warp as wp
 
-        return wp.array(self._human_action.reshape(1, -1).astype(np.float32), device=human.device)
+        self._env.human_action = wp.array(np.asarray(action, np.float32).reshape(1, -1), device=self._env.device)
 
     @functools.lru_cache(maxsize=None)  # noqa: B019 - spaces must be the same object every call (PettingZoo)
     def observation_space(self, agent):
@@ -68,7 +66,7 @@ class SceneParallelEnv(ParallelEnv):
             self._env.rng = np.random.default_rng(seed)
         self.agents = list(self.possible_agents)
         if self._human:
-            self._human_action = np.zeros(self._env.scene.num_human_joints, np.float32)
+            self._set_human_action(np.zeros(self._env.scene.num_human_joints, np.float32))
         obs = self._env.reset()
         return self._observations(obs), {a: {} for a in self.agents}
 
@@ -81,7 +79,7 @@ class SceneParallelEnv(ParallelEnv):
                 raise ValueError(f"unknown or finished agent {agent!r}; active agents: {self.agents}")
             a = np.asarray(action, np.float32)
             if agent == "human":
-                self._human_action = a
+                self._set_human_action(a)
             else:
                 robot[0, self._slices[agent]] = a
         obs, reward, terminated, truncated, info = self._env.step(robot)

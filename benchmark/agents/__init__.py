@@ -1,0 +1,24 @@
+"""Agents: policies are plain callables from an observation (W, obs_size) to actions (W, J) in [-1, 1].
+
+- `RandomPolicy` (random.py): uniform actions, the random agent of the thesis' evaluations;
+- `ScriptedReach` (scripted.py): a joint-space reaching controller, no training;
+- `HumanReachAgent` (human.py): what moves the human of the human scene.
+Trained policies (rsl-rl checkpoints) are torch modules with the same call signature.
+"""
+
+from benchmark.agents.human import HumanReachAgent
+from benchmark.agents.random import RandomPolicy
+from benchmark.agents.scripted import ScriptedReach, arm_joints
+from benchmark.registry import POLICIES
+
+
+def make_policy(name: str, env, seed: int = 0):
+    """The task policy `name` (one of `benchmark.registry.POLICIES`) for a batched environment."""
+    if name == "random":
+        return RandomPolicy(env.num_actions, seed)
+    if name == "scripted_reach":
+        return ScriptedReach(env)
+    raise ValueError(f"unknown policy {name!r}; valid policies: {', '.join(POLICIES)}")
+
+
+__all__ = ["HumanReachAgent", "POLICIES", "RandomPolicy", "ScriptedReach", "arm_joints", "make_policy"]

@@ -1,0 +1,142 @@
+"""`shieldbench perf ...`: throughput of the shields' kernels and environments, with peers in the same run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from benchmark.cli.common import check_scene, console, parse_dtype, parse_ints
+
+perf_app = typer.Typer(add_completion=False, help="Throughput of the shields' kernels.")
+
+
+@perf_app.command("kinematic")
+def perf_kinematic(
+    worlds: str = typer.Option("1,64,4096,65536", help="comma-separated world counts (x 7 iiwa joints)"),
+    device: str = typer.Option("cpu", help="Warp device: cpu, cuda, cuda:0, ..."),
+    dt: float = typer.Option(0.1, help="time between decisions in seconds"),
+    dtype: str = typer.Option("float32", help="float32 or float64"),
+    seconds: float = typer.Option(0.5, help="minimum timed seconds per world count"),
+    peer: bool = typer.Option(True, help="measure klimits in the same run (needs the peers extra)"),
+    out: Path = typer.Option(None, help="also write the figures to this JSON file"),
+):
+    """Joint-bounds per second of the kinematic shield, with klimits as the peer."""
+    from benchmark import machine
+    from benchmark.perf import kinematic
+
+    rows, peer_rate = kinematic.run(parse_ints(worlds), device, dt, parse_dtype(dtype), seconds, peer)
+    where = machine.describe(device)
+    table = Table(title=f"Kinematic shield bounds, iiwa7, dt {dt} s, {dtype}\n{where}")
+    for col in ("worlds", "joints", "joint-bounds/s", "per call", "x klimits"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(str(r.worlds), str(r.worlds * 7), f"{r.joint_bounds_per_s:.3g}",
+                      f"{r.seconds_per_call * 1e6:.1f} us",
+                      "-" if r.ratio_to_klimits is None else f"{r.ratio_to_klimits:.1f}")
+    console.print(table)
+    console.print("klimits (one thread, one 7-joint call per state): "
+                  + ("not installed (pip install '.[peers]')" if peer_rate is None
+                     else f"{peer_rate:.3g} joint-bounds/s"))
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"machine": where, "dt": dt, "dtype": dtype, "klimits": peer_rate,
+                                   "rows": [r.__dict__ for r in rows]}, indent=2))
+
+
+@perf_app.command("distance")
+def perf_distance(
+    scene: str = typer.Option("three_iiwas", help="scene name"),
+    worlds: str = typer.Option("1,64,4096", help="comma-separated world counts"),
+    samples: int = typer.Option(30, min=1, help="sample poses per world (a braking rollout checks ~30)"),
+    device: str = typer.Option("cpu", help="Warp device"),
+    seconds: float = typer.Option(0.5, help="minimum timed seconds per measurement"),
+    out: Path = typer.Option(None, help="also write the figures to this JSON file"),
+):
+    """FK and capsule pair-distance evaluations per second, and world-checks per second, for one scene."""
+    from benchmark import machine
+    from benchmark.perf import distance
+
+    check_scene(scene)
+    rows, counts = distance.run(scene, parse_ints(worlds), samples, device, seconds)
+    where = machine.describe(device)
+    table = Table(title=f"Distances, {scene} ({counts['self']} self + {counts['static']} static capsule pairs), "
+                        f"S = {samples} samples per world\n{where}")
+    for col in ("worlds", "poses", "FK poses/s", "pair evaluations/s", "world-checks/s"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(str(r.worlds), str(r.worlds * r.samples), f"{r.fk_per_s:.3g}",
+                      f"{r.pair_evaluations_per_s:.3g}", f"{r.world_checks_per_s:.3g}")
+    console.print(table)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"machine": where, "scene": scene, "pairs": counts,
+                                   "rows": [r.__dict__ for r in rows]}, indent=2))
+
+
+@perf_app.command("braking")
+def perf_braking(
+    scene: str = typer.Option("three_iiwas", help="scene name"),
+    worlds: str = typer.Option("1,64,4096", help="comma-separated world counts"),
+    device: str = typer.Option("cpu", help="Warp device"),
+    seconds: float = typer.Option(1.0, help="minimum timed seconds per world count"),
+    torque_check: bool = typer.Option(False, help="also check torques (inverse dynamics of the setpoints)"),
+    peer: bool = typer.Option(True, help="time the thesis-style PyBullet check in the same run"),
+    out: Path = typer.Option(None, help="also write the figures to this JSON file"),
+):
+    """Shielded decisions per second and the real-time ratio (Table 4.6), with PyBullet as the peer."""
+    from benchmark import machine
+    from benchmark.perf import braking
+
+    check_scene(scene)
+    rows = braking.run(scene, parse_ints(worlds), device, seconds, torque_check=torque_check)
+    peer_result = braking.pybullet_peer(scene, torque_check=torque_check) if peer else None
+    where = machine.describe(device)
+    table = Table(title=f"Braking shield, {scene}, torque check {'on' if torque_check else 'off'}\n{where}")
+    for col in ("worlds", "decisions/s", "per call", "real-time ratio per world", "x PyBullet"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        ratio = "-" if peer_result is None else f"{peer_result['seconds_per_decision'] * r.decisions_per_s:.0f}"
+        table.add_row(str(r.worlds), f"{r.decisions_per_s:.3g}", f"{r.seconds_per_call * 1e3:.2f} ms",
+                      f"{r.real_time_ratio:.2%}", ratio)
+    console.print(table)
+    if peer_result is None:
+        console.print("PyBullet peer: not measured (pybullet missing, or no PyBullet model for this scene)")
+    else:
+        console.print(f"PyBullet peer (DIRECT, meshes, getClosestPoints per pair, one world at a time): "
+                      f"{peer_result['seconds_per_decision'] * 1e3:.1f} ms per decision "
+                      f"({peer_result['pairs']} pairs x {peer_result['mean_samples']:.1f} samples), real-time ratio "
+                      f"{peer_result['seconds_per_decision'] / 0.1:.0%}; thesis Table 4.6: 12.0 % (one iiwa, "
+                      f"collision checks), 30.4 % (ARMAR-6)")
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"machine": where, "scene": scene, "torque_check": torque_check,
+                                   "peer": peer_result, "rows": [r.__dict__ for r in rows]}, indent=2))
+
+
+@perf_app.command("env")
+def perf_env(
+    scene: str = typer.Option("one_iiwa", help="scene name"),
+    shield: str = typer.Option("kinematic", help="shield name: none, kinematic, braking"),
+    worlds: str = typer.Option("1,64,4096", help="comma-separated world counts"),
+    device: str = typer.Option("cpu", help="Warp device"),
+    task: str = typer.Option("reach", help="reach or velocity"),
+    fidelity: str = typer.Option("kinematic", help="kinematic or dynamic"),
+    seconds: float = typer.Option(1.0, help="minimum timed seconds per measurement"),
+):
+    """Environment steps per second, without and with policy inference."""
+    from benchmark import machine
+    from benchmark.perf import env as perf
+
+    check_scene(scene)
+    rows = perf.run(scene, shield, parse_ints(worlds), device, seconds, task, fidelity)
+    table = Table(title=f"Environment {scene}, task {task}, shield {shield}, fidelity {fidelity}\n"
+                        f"{machine.describe(device)}")
+    for col in ("worlds", "steps/s", "steps/s +inference"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(str(r.worlds), f"{r.steps_per_s:.3g}", f"{r.steps_per_s_with_inference:.3g}")
+    console.print(table)
+

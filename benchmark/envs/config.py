@@ -1,0 +1,81 @@
+"""`EnvConfig`: everything that defines a batched environment, as one dataclass with defaults (as Isaac Lab's
+`DirectRLEnvCfg`). Its `hash()` identifies a run's configuration (the seed excluded); every name in it is checked
+against `benchmark.registry` when it is built, so a bad one is a clear error before anything runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+
+from benchmark import registry
+from shields.base import ShieldConfig
+
+
+_PLURAL = {"task": "tasks", "targets": "target modes", "shield": "shields", "fidelity": "fidelities",
+           "penalty": "penalties", "human_policy": "human policies"}
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    scene: str  # a scene of `scenes.names()`
+    task: str = "reach"  # registry.TASKS: reaching (section 4.5.3) or velocity maximisation (section 3.5.1)
+    targets: str = "single"  # registry.TARGET_MODES (reach task)
+    shield: str = "kinematic"  # registry.SHIELDS
+    shield_config: ShieldConfig | None = None  # None: the shield's default config in the registry
+    num_worlds: int = 1
+    device: str = "cpu"
+    seed: int = 0
+    episode_seconds: float = 8.0
+    dt: float = 0.1  # s between decisions
+    fidelity: str = "kinematic"  # registry.FIDELITIES: "dynamic" tracks the setpoints in Newton's MuJoCo solver
+    penalty: str | None = None  # registry.PENALTIES; default: the shield's own (the penalty baselines)
+    measure_torque: bool | None = None  # torque metric; default: only under dynamic fidelity
+    human_policy: str = "scripted"  # registry.HUMAN_POLICIES: what moves the human of the human scene
+
+    def __post_init__(self):
+        import scenes
+
+        if self.scene not in scenes.names():
+            raise ValueError(f"unknown scene {self.scene!r}; valid scenes: {', '.join(scenes.names())}")
+        for value, valid, what in ((self.task, registry.TASKS, "task"), (self.targets, registry.TARGET_MODES,
+                                                                           "targets"),
+                                   (self.shield, registry.SHIELDS, "shield"),
+                                   (self.fidelity, registry.FIDELITIES, "fidelity"),
+                                   (self.penalty, registry.PENALTIES, "penalty"),
+                                   (self.human_policy, registry.HUMAN_POLICIES, "human_policy")):
+            if value not in valid:
+                raise ValueError(f"unknown {what} {value!r}; valid {_PLURAL[what]}: "
+                                 f"{', '.join(str(v) for v in valid)}")
+        if isinstance(self.num_worlds, bool) or not (isinstance(self.num_worlds, int) and self.num_worlds >= 1):
+            raise ValueError(f"num_worlds must be a positive integer, got {self.num_worlds!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+        for name in ("episode_seconds", "dt"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
+        if self.shield_config is not None:
+            expected = type(registry.SHIELDS[self.shield].default_config)
+            if type(self.shield_config) is not expected:
+                raise ValueError(f"shield {self.shield!r} takes a {expected.__name__}, got "
+                                 f"{type(self.shield_config).__name__}")
+
+    @property
+    def resolved_shield_config(self) -> ShieldConfig:
+        return self.shield_config if self.shield_config is not None else \
+            registry.SHIELDS[self.shield].default_config
+
+    def replace(self, **fields) -> EnvConfig:
+        return dataclasses.replace(self, **fields)
+
+    def identity(self) -> dict:
+        """What decides the results, except the seed: the fields, the shield's config resolved."""
+        d = dataclasses.asdict(self)
+        d.pop("seed")
+        d["shield_config"] = dataclasses.asdict(self.resolved_shield_config)
+        return d
+
+    def hash(self) -> str:
+        return hashlib.sha1(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()[:12]

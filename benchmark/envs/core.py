@@ -1,0 +1,374 @@
+"""`BatchedEnv`: W worlds of one scene and task, stepped together on the scene's device, with automatic per-world
+resets: the reaching tasks of section 4.5.3 and velocity maximisation (section 3.5.1).
+
+One decision step, in named phases (as Isaac Lab's `DirectRLEnv`):
+
+    _shield(action)       the shield's decision: executed action, adjusted mask, next accelerations (W, J)
+    _simulate(decision)   constant-jerk interpolation to the simulator's sub-steps, tracking (dynamic fidelity) or
+                          setpoints as the actual state (kinematic), the moving obstacles' step, the judged poses
+    _get_dones(sim)       distances on the judged actual poses, torques, limits -> terminated, truncated, metrics
+    _get_rewards(...)     the task's named reward terms (benchmark.envs.tasks)
+    _place_targets(...)   new targets where one was reached
+    _reset_idx(worlds)    worlds whose episode ended start a new one
+    _get_observations()   the next observation
+
+Observations (W, obs_size): the controlled joints' setpoints normalised to [-1, 1] (position within its range,
+continuous joints as angle / pi; velocity / v_max; acceleration / a_max), then per active target its position
+and its offset from the nearest allowed tip, then the moving obstacles' observation where the scene has them.
+
+Targets: "single" (one target, any arm), "alternating" (one target, arms in a fixed order), "simultaneous" (one
+per arm); each is placed where a random collision-free pose would put a tip. Episodes end on a collision of the
+actual robot (self, static or moving) or after `episode_seconds`. In the human scene a human agent
+(benchmark.agents.human) moves the human; `human_action` (W, 8), if set, replaces its scripted action.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import warp as wp
+
+from benchmark import registry
+from benchmark.agents.human import HumanReachAgent
+from benchmark.envs import kernels, tasks
+from benchmark.envs.config import EnvConfig
+from benchmark.envs.episodes import Episode, Episodes
+from benchmark.envs.state import EnvState
+from scenes.arrays import as_warp
+from scenes.scene import Scene, make as make_scene
+from shields.base import ShieldResult
+from shields.kinematic import KinematicShield  # the mapping every environment applies (contribution A)
+
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
+COLLISION_CHECKS = 2  # actual poses judged per decision step (mid-step and end)
+
+
+class BatchedEnv:
+    """W worlds of one scene and task, stepped together. Use `make_env`."""
+
+    def __init__(self, config: EnvConfig, scene: Scene | None = None, shield=None):
+        self.config = config
+        if scene is None:
+            scene = make_scene(config.scene, num_worlds=config.num_worlds, device=config.device,
+                               fidelity=config.fidelity, seed=config.seed)
+        elif (scene.name, scene.num_worlds, scene.fidelity) != (config.scene, config.num_worlds, config.fidelity):
+            raise ValueError(f"scene {scene.name} ({scene.num_worlds} worlds, {scene.fidelity}) does not match the "
+                             f"config ({config.scene}, {config.num_worlds} worlds, {config.fidelity})")
+        if shield is None:
+            shield = registry.make_shield(config.shield, scene, dt=config.dt, config=config.shield_config)
+        self.scene, self.shield = scene, shield
+        self.task, self.targets_mode = config.task, config.targets
+        self.penalty = config.penalty if config.penalty is not None else getattr(shield, "penalty", None)
+        self.dt = float(config.dt)
+        self.device = scene.device
+        self.num_worlds = scene.num_worlds
+        self.num_actions = scene.num_joints
+        self.max_episode_steps = int(round(config.episode_seconds / config.dt))
+        self.rng = np.random.default_rng(config.seed)
+        self.seed = config.seed
+        self.kinematic = KinematicShield(scene.limits, self.dt, device=self.device, dtype=np.float32)
+        self.measure_torque = (scene.fidelity == "dynamic") if config.measure_torque is None \
+            else bool(config.measure_torque)
+        self._limit_arrays(scene)
+        self.tips = scene.tips
+        self.num_arms = len(self.tips)
+        self.num_targets = 0 if self.task == "velocity" else \
+            (self.num_arms if self.targets_mode == "simultaneous" else 1)
+        self.reward_terms = tasks.term_names(self.task, self.penalty)
+        self.observation_size = 3 * self.num_actions + 6 * self.num_targets + \
+            (0 if scene.moving is None else scene.moving.observation_size)
+        self.state = EnvState.allocate(self.num_worlds, self.num_actions, self.num_targets, self.num_arms,
+                                       len(self.reward_terms), self.device)
+        # what moves the human of the human scene, and an optional external action for it (PettingZoo's human)
+        self.human = None if scene.human is None else HumanReachAgent(scene.moving, self.dt, seed=scene.seed)
+        self.human_action = None
+        self._no_targets = wp.zeros((self.num_worlds, 0), dtype=wp.vec3, device=self.device)
+        self._no_moving_obs = wp.zeros((self.num_worlds, 0), dtype=wp.float32, device=self.device)
+        self._finished: list[Episodes] = []
+        self._obs = wp.zeros((self.num_worlds, self.observation_size), dtype=wp.float32, device=self.device)
+        self.reset()
+
+    def _limit_arrays(self, scene: Scene):
+        """The joints' normalisation (observations, penalties) and the kinematic-violation thresholds."""
+        lim = scene.limits
+        finite = np.isfinite(lim.position_min)
+        mid = np.where(finite, 0.5 * (np.where(finite, lim.position_min, 0) + np.where(finite, lim.position_max, 0)),
+                       0.0)
+        half = np.where(finite, 0.5 * (np.where(finite, lim.position_max, 1) - np.where(finite, lim.position_min, 0)),
+                        np.pi)
+        f32 = lambda x: wp.array(np.asarray(x, np.float32), device=self.device)  # noqa: E731
+        self._p_mid, self._p_scale = f32(mid), f32(1.0 / half)
+        self._v_scale = f32(1.0 / np.maximum(lim.velocity_max, -lim.velocity_min))
+        self._a_scale = f32(1.0 / np.maximum(lim.acceleration_max, -lim.acceleration_min))
+        self._p_lo = f32(np.where(finite, lim.position_min, -1e30) - 1e-4)
+        self._p_hi = f32(np.where(finite, lim.position_max, 1e30) + 1e-4)
+        self._v_max = f32(np.maximum(lim.velocity_max, -lim.velocity_min) * (1 + 1e-4))
+        self._tau_max = f32(lim.torque_max if lim.torque_max is not None else np.full(self.num_actions, np.inf))
+
+    # The setpoints and the targets' goal poses, as agents read them.
+    @property
+    def q(self) -> wp.array:
+        return self.state.q
+
+    @property
+    def qd(self) -> wp.array:
+        return self.state.qd
+
+    @property
+    def qdd(self) -> wp.array:
+        return self.state.qdd
+
+    @property
+    def steps(self) -> wp.array:
+        return self.state.steps
+
+    @property
+    def goal_q(self) -> np.ndarray:
+        return self.state.goal_q
+
+    @property
+    def target(self) -> wp.array:
+        return self.state.target
+
+    # ------------------------------------------------------------------------------------------------------
+    def reset(self) -> wp.array:
+        """Reset every world; returns the observation (W, obs_size) as a Warp array."""
+        self._reset_idx(np.arange(self.num_worlds))
+        return self._get_observations()
+
+    def step(self, action):
+        """One decision step of every world. Returns (obs, reward, terminated, truncated, info) as Warp arrays
+        (W, ...) and info with `episodes`, the `Episodes` finished in this step (their worlds are reset,
+        and obs is already the new episode's first observation), `adjusted` and `qdd_next`."""
+        start = time.perf_counter()
+        decision = self._shield(action)
+        sim = self._simulate(decision)
+        terminated, truncated, dist = self._get_dones(sim, decision)
+        reward, reached, reached_by = self._get_rewards(sim, terminated)
+        # bookkeeping on the host: new targets, finished episodes, resets
+        reward_np, term, trunc = reward.numpy().copy(), terminated.numpy().copy(), truncated.numpy().copy()
+        self.state.reward_sum += reward_np
+        self._place_targets(reached, reached_by, term)
+        done = (term == 1) | (trunc == 1)
+        steps = self.state.steps.numpy() if done.any() else None  # only episodes that end need their length
+        self.state.compute_seconds += (time.perf_counter() - start) / self.num_worlds
+        episodes = self._episodes(np.nonzero(done)[0], steps, term)
+        if len(episodes):
+            self._finished.append(episodes)
+        self._reset_idx(np.nonzero(done)[0])
+        obs = self._get_observations()
+        return obs, reward, terminated, truncated, {"episodes": episodes, "adjusted": decision.adjusted,
+                                                    "qdd_next": decision.qdd_next}
+
+    # ------------------------------------------------------------------------------------------------------
+    def _shield(self, action) -> ShieldResult:
+        action = _as_actions(action, self.num_worlds, self.num_actions, self.device)
+        s = self.state
+        return self.shield.filter((s.q, s.qd, s.qdd), action)
+
+    def _simulate(self, decision: ShieldResult) -> dict:
+        """Execute the decision: the setpoints' sub-steps, the actual robot's motion along them, the next
+        setpoints, the moving obstacles' step; returns the actual sub-step poses and the torques to judge."""
+        scene, s, W = self.scene, self.state, self.num_worlds
+        n = scene.SUBSTEPS
+        qs, qds, qdds = self.kinematic.interpolate(s.q, s.qd, s.qdd, decision.qdd_next, n)
+        if scene.fidelity == "dynamic":
+            actual_q, _, torque = scene.track(qs, qds, qdds)
+        else:
+            actual_q = qs
+            torque = scene.inverse_dynamics.torques(qs, qds, qdds) if self.measure_torque else None
+        if not self.measure_torque:
+            torque = wp.zeros((W, 0, self.num_actions), dtype=wp.float32, device=self.device)
+        s.q, s.qd, s.qdd = self.kinematic.step(s.q, s.qd, s.qdd, decision.qdd_next)
+        if scene.moving is not None:
+            if scene.moving.autonomous:
+                scene.moving.step(self.dt)
+            else:
+                self.human.step(self.dt, action=self.human_action)
+        return {"actual_q": actual_q, "torque": torque, "substeps": n}
+
+    def _judged_poses(self, sim: dict) -> tuple[wp.array, tuple | None]:
+        """The actual poses the judge checks (COLLISION_CHECKS per step) and the rigid moving obstacles there."""
+        W, n = self.num_worlds, sim["substeps"]
+        checks = wp.empty((W, COLLISION_CHECKS, self.num_actions), dtype=wp.float32, device=self.device)
+        wp.launch(kernels.pick_substeps_kernel, dim=checks.shape, inputs=[sim["actual_q"], n // COLLISION_CHECKS],
+                  outputs=[checks], device=self.device)
+        moving = None
+        if self.scene.moving is not None and self.scene.moving.num_rigid:
+            moving = self.scene.moving.rigid_capsules_at([-self.dt / 2.0, 0.0])
+        return checks, moving
+
+    def _get_dones(self, sim: dict, decision: ShieldResult):
+        """Judge the step (collisions of the actual robot, closest distance, torques, limits), update the episode
+        counters; terminated on a collision (reach task), truncated at the episode's end."""
+        s, W = self.state, self.num_worlds
+        checks, moving = self._judged_poses(sim)
+        dist = self.scene.distances(checks, moving=moving).distance
+        terminated = wp.empty(W, dtype=wp.int32, device=self.device)
+        truncated = wp.empty(W, dtype=wp.int32, device=self.device)
+        wp.launch(kernels.step_stats_kernel, dim=W,
+                  inputs=[dist, int(self.task == "reach"), decision.adjusted, sim["torque"], self._tau_max, s.q, s.qd,
+                          self._p_lo, self._p_hi, self._v_max, self.max_episode_steps],
+                  outputs=[s.steps, s.closest, s.adjusted_count, s.collided, s.torque_bad, s.kin_bad, terminated,
+                           truncated], device=self.device)
+        return terminated, truncated, dist
+
+    def _get_rewards(self, sim: dict, terminated: wp.array):
+        """The task's reward (W,) and its named terms (summed per episode in state.term_sums)."""
+        s, W = self.state, self.num_worlds
+        reward = wp.zeros(W, dtype=wp.float32, device=self.device)
+        reached = wp.zeros((W, max(self.num_targets, 1)), dtype=wp.int32, device=self.device)
+        reached_by = wp.zeros_like(reached)
+        penalty = tasks.PENALTY_CODES[self.penalty]
+        if self.task == "reach":
+            end = wp.empty((W, 1, self.num_actions), dtype=wp.float32, device=self.device)
+            wp.launch(kernels.pick_substeps_kernel, dim=end.shape, inputs=[sim["actual_q"], sim["substeps"]],
+                      outputs=[end], device=self.device)
+            tips = self.scene.tip_positions(end).reshape((W, self.num_arms))
+            wp.launch(tasks.reach_progress_kernel, dim=W,
+                      inputs=[tips, s.target, s.target_arm, s.d_prev, s.d_init, tasks.REACH_RADIUS],
+                      outputs=[reward, reached, reached_by, s.nearest, s.term_sums], device=self.device)
+            if self.penalty is not None:
+                wp.launch(tasks.reach_penalty_kernel, dim=W,
+                          inputs=[s.q, s.qd, self._p_mid, self._p_scale, self._v_scale, terminated, penalty],
+                          outputs=[reward, s.term_sums], device=self.device)
+        else:
+            wp.launch(tasks.velocity_reward_kernel, dim=W,
+                      inputs=[s.q, s.qd, self._p_mid, self._p_scale, self._v_scale, penalty],
+                      outputs=[reward, s.term_sums], device=self.device)
+        return reward, reached, reached_by
+
+    def _get_observations(self) -> wp.array:
+        s, scene = self.state, self.scene
+        moving = scene.moving.observation() if scene.moving is not None else self._no_moving_obs
+        wp.launch(kernels.observe_kernel, dim=self.num_worlds,
+                  inputs=[s.q, s.qd, s.qdd, self._p_mid, self._p_scale, self._v_scale, self._a_scale,
+                          s.target if self.num_targets else self._no_targets, s.nearest, moving],
+                  outputs=[self._obs], device=self.device)
+        return self._obs
+
+    def observe(self) -> wp.array:
+        """The current observation (W, obs_size)."""
+        return self._get_observations()
+
+    # ------------------------------------------------------------------------------------------------------
+    def _reset_idx(self, worlds: np.ndarray):
+        """Start a new episode in the given worlds: a random collision-free pose at rest (checked by the shield),
+        the actual robots there, the moving obstacles and the human reset, fresh targets and counters."""
+        worlds = np.asarray(worlds, np.int64)
+        if worlds.size == 0:
+            return
+        scene, s = self.scene, self.state
+        mask = np.zeros(self.num_worlds, bool)
+        mask[worlds] = True
+        start = scene.sample_poses(worlds=worlds, seed=int(self.rng.integers(2**31)))
+        reset = wp.array(mask.astype(np.int32), device=self.device)
+        wp.launch(kernels.reset_worlds_kernel, dim=self.num_worlds, inputs=[reset, start],
+                  outputs=[s.q, s.qd, s.qdd, s.steps, s.adjusted_count, s.torque_bad, s.kin_bad, s.closest, s.collided,
+                           s.term_sums], device=self.device)
+        self.shield.reset(s.q, s.qd, s.qdd, worlds=worlds)
+        scene.reset_robots(s.q, worlds=worlds)
+        if scene.moving is not None:
+            scene.moving.reset(worlds)
+        if self.human is not None:
+            self.human.reset(worlds)
+        s.reached_count[worlds] = 0
+        s.reward_sum[worlds] = 0.0
+        s.compute_seconds[worlds] = 0.0
+        if self.num_targets:
+            s.next_arm[worlds] = 0
+            for k in range(self.num_targets):
+                self._new_targets(worlds, k)
+
+    def _place_targets(self, reached: wp.array, reached_by: wp.array, terminated: np.ndarray):
+        """Count the targets reached in this step (not in a terminating one) and place new ones there."""
+        if not self.num_targets:
+            return
+        hit, by = reached.numpy(), reached_by.numpy()
+        for k in range(self.num_targets):
+            worlds = np.nonzero((hit[:, k] == 1) & (terminated == 0))[0]
+            if worlds.size:
+                np.add.at(self.state.reached_count, (worlds, by[worlds, k]), 1)
+                self._new_targets(worlds, k)
+
+    def _new_targets(self, worlds: np.ndarray, k: int):
+        """Target k of the given worlds: the tip of a random collision-free pose."""
+        scene, s = self.scene, self.state
+        pose = scene.sample_poses(worlds=worlds, seed=int(self.rng.integers(2**31)))
+        tips = scene.tip_positions(pose).numpy()[:, 0]  # (W, T, 3)
+        target, arm = s.target.numpy(), s.target_arm.numpy()
+        if self.targets_mode == "simultaneous":
+            chosen = np.full(worlds.size, k)
+            arm[worlds, k] = k
+        elif self.targets_mode == "alternating":
+            chosen = s.next_arm[worlds] % self.num_arms
+            arm[worlds, k] = chosen
+            s.next_arm[worlds] += 1
+        else:
+            chosen = self.rng.integers(self.num_arms, size=worlds.size)
+            arm[worlds, k] = -1
+        target[worlds, k] = tips[worlds, chosen]
+        s.goal_q[worlds, k] = pose.numpy()[worlds]
+        s.target.assign(target)
+        s.target_arm.assign(arm)
+        # distances to the new targets from the current tips
+        now = scene.tip_positions(s.q).numpy()[:, 0]
+        allowed = np.ones((worlds.size, self.num_arms), bool)
+        if self.targets_mode != "single":
+            allowed = np.arange(self.num_arms)[None] == arm[worlds, k][:, None]
+        d = np.linalg.norm(now[worlds] - target[worlds, k][:, None], axis=-1)
+        d = np.where(allowed, d, np.inf).min(axis=1)
+        for buf in (s.d_prev, s.d_init):
+            arr = buf.numpy()
+            arr[worlds, k] = d
+            buf.assign(arr)
+
+    # ------------------------------------------------------------------------------------------------------
+    def _episodes(self, worlds: np.ndarray, steps: np.ndarray | None, terminated: np.ndarray) -> Episodes:
+        """The metrics of the episodes that end in `worlds` (one read of each per-world counter). An episode is
+        terminated by its first collision, so a terminated one collided at its last step."""
+        s = self.state
+        counters = (s.closest, s.adjusted_count, s.collided, s.torque_bad, s.kin_bad, s.term_sums)
+        # no host transfer in the (usual) steps where no episode ends
+        closest, adjusted, collided, torque_bad, kin_bad, term_sums = (
+            x.numpy()[worlds] if worlds.size else np.zeros((0,) + tuple(x.shape[1:])) for x in counters)
+        n = steps[worlds].astype(np.float64) if worlds.size else np.zeros(0)
+        seconds = n * self.dt
+        return Episodes(
+            world=worlds, seconds=seconds, reward=s.reward_sum[worlds].copy(),
+            targets_per_second_per_arm=s.reached_count[worlds] / seconds[:, None],
+            closest_distance=closest.astype(np.float64), adjustment_rate=adjusted / np.maximum(n, 1),
+            collided=collided.astype(bool), torque_violation=torque_bad.astype(bool),
+            time_until_collision=np.where(terminated[worlds] == 1, seconds, np.nan),
+            kinematic_violation_rate=kin_bad / np.maximum(n, 1),
+            real_time_ratio=s.compute_seconds[worlds] / seconds,
+            reward_terms={name: term_sums[:, i].astype(np.float64) for i, name in enumerate(self.reward_terms)})
+
+    @property
+    def finished(self) -> list[Episode]:
+        """Every episode finished since the environment was made, in order."""
+        return [e for batch in self._finished for e in batch]
+
+
+def _as_actions(action, worlds: int, joints: int, device) -> wp.array:
+    arr, _ = as_warp(action, "action", np.float32, device, joints, 2)
+    if arr.shape[0] != worlds:
+        raise ValueError(f"action: expected {worlds} rows (one per world), got {arr.shape[0]}")
+    return arr
+
+
+def make_env(config: EnvConfig | str, **fields) -> BatchedEnv:
+    """A batched environment from an `EnvConfig`, or from a scene name and `EnvConfig` fields by keyword
+    (`make_env("two_iiwas", shield="braking", num_worlds=64)`); `shield_options` (a dict) replaces fields of
+    the shield's default config."""
+    options = fields.pop("shield_options", None)
+    if isinstance(config, str):
+        config = EnvConfig(scene=config, **fields)
+    elif fields:
+        config = config.replace(**fields)
+    if options:
+        config = config.replace(shield_config=registry.shield_config(config.shield, **options))
+    return BatchedEnv(config)

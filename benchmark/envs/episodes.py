@@ -1,0 +1,81 @@
+"""Finished episodes: per-episode metrics (section 4.5.3 and Tables 4.2-4.8), as arrays (`Episodes`) with
+one `Episode` view per row built on demand."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+COLLISION_CATEGORIES = ("self", "static", "moving")
+
+
+@dataclasses.dataclass
+class Episode:
+    """Metrics of one finished episode (one world)."""
+
+    world: int
+    seconds: float
+    reward: float
+    targets_per_second: float
+    targets_per_second_per_arm: list
+    closest_distance: float  # m, actual positions
+    adjustment_rate: float
+    collision: dict  # category -> bool
+    torque_violation: bool
+    time_until_collision: float | None  # s
+    kinematic_violation_rate: float
+    real_time_ratio: float  # computation time / trajectory time, per world
+    reward_terms: dict  # term name -> its sum over the episode (benchmark.envs.tasks)
+
+
+@dataclasses.dataclass
+class Episodes:
+    """The episodes finished in one step, as arrays with one row per episode (a sequence of `Episode`s).
+
+    The environment fills these arrays with a few vectorised operations, whatever the number of worlds; one
+    `Episode` object is built only where a caller asks for it (indexing or iterating), so that a step of
+    65536 worlds does not build thousands of Python objects."""
+
+    world: np.ndarray  # (n,) int
+    seconds: np.ndarray
+    reward: np.ndarray
+    targets_per_second_per_arm: np.ndarray  # (n, arms)
+    closest_distance: np.ndarray
+    adjustment_rate: np.ndarray
+    collided: np.ndarray  # (n, 3) bool, COLLISION_CATEGORIES
+    torque_violation: np.ndarray  # bool
+    time_until_collision: np.ndarray  # s, NaN where none
+    kinematic_violation_rate: np.ndarray
+    real_time_ratio: np.ndarray
+    reward_terms: dict  # term name -> (n,) sums over each episode
+
+    @property
+    def targets_per_second(self) -> np.ndarray:
+        return self.targets_per_second_per_arm.sum(axis=1)
+
+    @property
+    def any_collision(self) -> np.ndarray:
+        return self.collided.any(axis=1)
+
+    def __len__(self) -> int:
+        return int(self.world.shape[0])
+
+    def __getitem__(self, i: int) -> Episode:
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"episode {i} of {len(self)}")
+        t = self.time_until_collision[i]
+        return Episode(
+            world=int(self.world[i]), seconds=float(self.seconds[i]), reward=float(self.reward[i]),
+            targets_per_second=float(self.targets_per_second_per_arm[i].sum()),
+            targets_per_second_per_arm=self.targets_per_second_per_arm[i].tolist(),
+            closest_distance=float(self.closest_distance[i]), adjustment_rate=float(self.adjustment_rate[i]),
+            collision={c: bool(v) for c, v in zip(COLLISION_CATEGORIES, self.collided[i])},
+            torque_violation=bool(self.torque_violation[i]),
+            time_until_collision=None if np.isnan(t) else float(t),
+            kinematic_violation_rate=float(self.kinematic_violation_rate[i]),
+            real_time_ratio=float(self.real_time_ratio[i]),
+            reward_terms={k: float(v[i]) for k, v in self.reward_terms.items()})
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))

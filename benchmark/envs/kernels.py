@@ -1,0 +1,101 @@
+"""The environment's own Warp kernels: observation, per-world reset, episode statistics (the judge of
+collisions, torques and kinematic violations), and picking the judged sub-steps."""
+
+from __future__ import annotations
+
+import warp as wp
+
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def observe_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
+                   qdd: wp.array2d(dtype=wp.float32), p_mid: wp.array(dtype=wp.float32),
+                   p_scale: wp.array(dtype=wp.float32), v_scale: wp.array(dtype=wp.float32),
+                   a_scale: wp.array(dtype=wp.float32), targets: wp.array2d(dtype=wp.vec3),
+                   nearest: wp.array2d(dtype=wp.vec3), moving: wp.array2d(dtype=wp.float32),
+                   out: wp.array2d(dtype=wp.float32)):
+    w = wp.tid()
+    n = q.shape[1]
+    for j in range(n):
+        out[w, j] = (q[w, j] - p_mid[j]) * p_scale[j]
+        out[w, n + j] = qd[w, j] * v_scale[j]
+        out[w, 2 * n + j] = qdd[w, j] * a_scale[j]
+    o = 3 * n
+    for k in range(targets.shape[1]):
+        for i in range(3):
+            out[w, o + 6 * k + i] = targets[w, k][i]
+            out[w, o + 6 * k + 3 + i] = targets[w, k][i] - nearest[w, k][i]
+    o = o + 6 * targets.shape[1]
+    for i in range(moving.shape[1]):
+        out[w, o + i] = moving[w, i]
+
+
+@wp.kernel
+def pick_substeps_kernel(q: wp.array3d(dtype=wp.float32), every: int, out: wp.array3d(dtype=wp.float32)):
+    w, s, j = wp.tid()
+    out[w, s, j] = q[w, (s + 1) * every - 1, j]
+
+
+@wp.kernel
+def reset_worlds_kernel(reset: wp.array(dtype=wp.int32), start: wp.array2d(dtype=wp.float32),
+                        q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
+                        qdd: wp.array2d(dtype=wp.float32), steps: wp.array(dtype=wp.int32),
+                        adjusted: wp.array(dtype=wp.int32), torque_bad: wp.array(dtype=wp.int32),
+                        kin_bad: wp.array(dtype=wp.int32), closest: wp.array(dtype=wp.float32),
+                        collided: wp.array2d(dtype=wp.int32), term_sums: wp.array2d(dtype=wp.float32)):
+    """Worlds with reset[w] != 0 start a new episode at rest in pose start[w], with cleared counters."""
+    w = wp.tid()
+    if reset[w] == 0:
+        return
+    for j in range(q.shape[1]):
+        q[w, j] = start[w, j]
+        qd[w, j] = 0.0
+        qdd[w, j] = 0.0
+    steps[w] = 0
+    adjusted[w] = 0
+    torque_bad[w] = 0
+    kin_bad[w] = 0
+    closest[w] = 1.0e3
+    for c in range(collided.shape[1]):
+        collided[w, c] = 0
+    for t in range(term_sums.shape[1]):
+        term_sums[w, t] = 0.0
+
+
+@wp.kernel
+def step_stats_kernel(dist: wp.array3d(dtype=wp.float32), check_collisions: int,
+                      adjusted: wp.array(dtype=wp.int32), torque: wp.array3d(dtype=wp.float32),
+                      tau_max: wp.array(dtype=wp.float32), q: wp.array2d(dtype=wp.float32),
+                      qd: wp.array2d(dtype=wp.float32), p_lo: wp.array(dtype=wp.float32),
+                      p_hi: wp.array(dtype=wp.float32), v_max: wp.array(dtype=wp.float32),
+                      max_steps: int, steps: wp.array(dtype=wp.int32), closest: wp.array(dtype=wp.float32),
+                      adjusted_count: wp.array(dtype=wp.int32), collided: wp.array2d(dtype=wp.int32),
+                      torque_bad: wp.array(dtype=wp.int32), kin_bad: wp.array(dtype=wp.int32),
+                      terminated: wp.array(dtype=wp.int32), truncated: wp.array(dtype=wp.int32)):
+    w = wp.tid()
+    steps[w] = steps[w] + 1
+    hit = int(0)
+    for s in range(dist.shape[1]):
+        for c in range(3):
+            d = dist[w, s, c]
+            closest[w] = wp.min(closest[w], d)
+            if d < 0.0 and check_collisions != 0:
+                collided[w, c] = 1
+                hit = 1
+    adjusted_count[w] = adjusted_count[w] + adjusted[w]
+    for s in range(torque.shape[1]):
+        for j in range(torque.shape[2]):
+            if wp.abs(torque[w, s, j]) > tau_max[j]:
+                torque_bad[w] = 1
+    bad = int(0)
+    for j in range(q.shape[1]):
+        if q[w, j] > p_hi[j] or q[w, j] < p_lo[j] or wp.abs(qd[w, j]) > v_max[j]:
+            bad = 1
+    kin_bad[w] = kin_bad[w] + bad
+    terminated[w] = hit
+    trunc = int(0)
+    if hit == 0 and steps[w] >= max_steps:
+        trunc = 1
+    truncated[w] = trunc

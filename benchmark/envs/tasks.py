@@ -1,0 +1,119 @@
+"""The tasks' rewards as named terms (each summed per episode and logged as a metric, as mujoco_playground does).
+
+- reach (section 4.5.3): `progress`, eq. 4.10: per active target (d_t - d_{t+1}) / d_init, with d the distance
+  of the target to the closest tip allowed to reach it; a target counts as reached within REACH_RADIUS.
+- velocity (section 3.5.1): `speed`, eq. 3.15: the mean |v| / v_max of the joints after the step.
+- the penalty baselines of Table 3.1 (baselines.penalties): "soft" adds `limit_penalty` (reduced beyond 50 % of
+  a position or velocity limit) and, for reach, `collision_penalty`; "hard" counts a `violation` (any limit
+  exceeded, or, for reach, a collision), which sets the reward to 0 (velocity) or -1 (reach).
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+# No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
+wp.set_module_options({"enable_backward": False})
+
+REACH_RADIUS = 0.065  # m: a target counts as reached within 6.5 cm of its tip (the reference configuration)
+COLLISION_PENALTY = 1.0  # soft penalty per collision (reach task)
+SOFT_LIMIT = 0.5  # the soft penalty starts at this share of a position or velocity limit
+PENALTY_CODES = {None: 0, "soft": 1, "hard": 2}
+
+
+def term_names(task: str, penalty: str | None) -> tuple[str, ...]:
+    """The reward terms of a task with a penalty baseline (None, "soft" or "hard"), in their column order."""
+    main = "progress" if task == "reach" else "speed"
+    if penalty == "soft":
+        return (main, "limit_penalty") + (("collision_penalty",) if task == "reach" else ())
+    if penalty == "hard":
+        return (main, "violation")
+    return (main,)
+
+
+@wp.kernel
+def reach_progress_kernel(tips: wp.array2d(dtype=wp.vec3), targets: wp.array2d(dtype=wp.vec3),
+                          target_arm: wp.array2d(dtype=wp.int32), d_prev: wp.array2d(dtype=wp.float32),
+                          d_init: wp.array2d(dtype=wp.float32), radius: float,
+                          reward: wp.array(dtype=wp.float32), reached: wp.array2d(dtype=wp.int32),
+                          reached_by: wp.array2d(dtype=wp.int32), nearest: wp.array2d(dtype=wp.vec3),
+                          term_sums: wp.array2d(dtype=wp.float32)):
+    """Eq. 4.10 per active target (term 0, `progress`); which tip reached it."""
+    w = wp.tid()
+    total = float(0.0)
+    for k in range(targets.shape[1]):
+        best = float(1.0e9)
+        arm = int(-1)
+        for t in range(tips.shape[1]):
+            if target_arm[w, k] < 0 or target_arm[w, k] == t:
+                d = wp.length(tips[w, t] - targets[w, k])
+                if d < best:
+                    best = d
+                    arm = t
+        nearest[w, k] = tips[w, arm]
+        total += (d_prev[w, k] - best) / wp.max(d_init[w, k], 1.0e-6)
+        d_prev[w, k] = best
+        hit = int(0)
+        if best < radius:
+            hit = 1
+        reached[w, k] = hit
+        reached_by[w, k] = arm
+    reward[w] = total
+    term_sums[w, 0] = term_sums[w, 0] + total
+
+
+@wp.kernel
+def velocity_reward_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
+                           p_mid: wp.array(dtype=wp.float32), p_scale: wp.array(dtype=wp.float32),
+                           v_scale: wp.array(dtype=wp.float32), penalty: int, reward: wp.array(dtype=wp.float32),
+                           term_sums: wp.array2d(dtype=wp.float32)):
+    """Eq. 3.15 (term 0, `speed`), optionally with the soft or hard penalty of Table 3.1 (term 1)."""
+    w = wp.tid()
+    n = q.shape[1]
+    speed = float(0.0)
+    soft = float(0.0)
+    violated = int(0)
+    for j in range(n):
+        v = wp.abs(qd[w, j] * v_scale[j])
+        p = wp.abs((q[w, j] - p_mid[j]) * p_scale[j])
+        speed += v
+        soft += wp.max(v - SOFT_LIMIT, 0.0) / SOFT_LIMIT + wp.max(p - SOFT_LIMIT, 0.0) / SOFT_LIMIT
+        if v > 1.0 or p > 1.0:
+            violated = 1
+    r = speed / float(n)
+    term_sums[w, 0] = term_sums[w, 0] + r
+    if penalty == 1:
+        term_sums[w, 1] = term_sums[w, 1] - soft / float(n)
+        r = r - soft / float(n)
+    elif penalty == 2:
+        term_sums[w, 1] = term_sums[w, 1] + float(violated)
+        if violated == 1:
+            r = 0.0
+    reward[w] = r
+
+
+@wp.kernel
+def reach_penalty_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
+                         p_mid: wp.array(dtype=wp.float32), p_scale: wp.array(dtype=wp.float32),
+                         v_scale: wp.array(dtype=wp.float32), terminated: wp.array(dtype=wp.int32), penalty: int,
+                         reward: wp.array(dtype=wp.float32), term_sums: wp.array2d(dtype=wp.float32)):
+    """The penalty baselines on the reach task: soft (limits beyond 50 %, collisions; terms 1 and 2) or hard
+    (-1 on a violation; term 1 counts them)."""
+    w = wp.tid()
+    n = q.shape[1]
+    soft = float(0.0)
+    violated = terminated[w]
+    for j in range(n):
+        v = wp.abs(qd[w, j] * v_scale[j])
+        p = wp.abs((q[w, j] - p_mid[j]) * p_scale[j])
+        soft += wp.max(v - SOFT_LIMIT, 0.0) / SOFT_LIMIT + wp.max(p - SOFT_LIMIT, 0.0) / SOFT_LIMIT
+        if v > 1.0 or p > 1.0:
+            violated = 1
+    if penalty == 1:
+        term_sums[w, 1] = term_sums[w, 1] - soft / float(n)
+        term_sums[w, 2] = term_sums[w, 2] - COLLISION_PENALTY * float(terminated[w])
+        reward[w] = reward[w] - soft / float(n) - COLLISION_PENALTY * float(terminated[w])
+    elif penalty == 2:
+        term_sums[w, 1] = term_sums[w, 1] + float(violated)
+        if violated == 1:
+            reward[w] = -1.0

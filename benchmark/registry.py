@@ -1,0 +1,75 @@
+"""Everything the benchmark picks by name, with its default configuration: shields and baselines, agents
+(policies), tasks, target modes. The one place where names meet classes (as mujoco_playground's registry of
+environments and their `default_config()`)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from baselines.none import NoShield
+from baselines.penalties import HardPenalty, SoftPenalty
+from baselines.qp import QPConfig, QPSafetyLayer
+from shields.base import ShieldConfig
+from shields.braking import BrakingConfig, BrakingShield
+from shields.kinematic import KinematicOnly
+
+
+@dataclasses.dataclass(frozen=True)
+class ShieldEntry:
+    """A shield class and its default config; `build(scene, dt, config)` makes one."""
+
+    cls: type
+    default_config: ShieldConfig
+
+    def build(self, scene, dt: float, config: ShieldConfig | None = None):
+        config = self.default_config if config is None else config
+        if type(config) is not type(self.default_config):
+            raise ValueError(f"{self.cls.__name__} takes a {type(self.default_config).__name__}, got "
+                             f"{type(config).__name__}")
+        return self.cls(scene, dt=dt, config=config)
+
+
+SHIELDS: dict[str, ShieldEntry] = {
+    "none": ShieldEntry(NoShield, ShieldConfig()),
+    "kinematic": ShieldEntry(KinematicOnly, ShieldConfig()),
+    "qp": ShieldEntry(QPSafetyLayer, QPConfig()),
+    "braking": ShieldEntry(BrakingShield, BrakingConfig()),
+    "penalty_soft": ShieldEntry(SoftPenalty, ShieldConfig()),
+    "penalty_hard": ShieldEntry(HardPenalty, ShieldConfig()),
+}
+
+POLICIES = ("random", "scripted_reach")  # benchmark.agents.make_policy
+TASKS = ("reach", "velocity")  # benchmark.envs.tasks
+TARGET_MODES = ("single", "alternating", "simultaneous")
+PENALTIES = (None, "soft", "hard")
+FIDELITIES = ("kinematic", "dynamic")  # scenes.FIDELITIES
+HUMAN_POLICIES = ("scripted",)  # benchmark.agents.human
+
+
+def _check(name: str, valid, what: str) -> None:
+    if name not in valid:
+        raise ValueError(f"unknown {what} {name!r}; valid {what}s: {', '.join(str(v) for v in valid)}")
+
+
+def shield_config(name: str, **options) -> ShieldConfig:
+    """The default config of shield `name`, with `options` replacing fields (an unknown field is an error)."""
+    _check(name, SHIELDS, "shield")
+    default = SHIELDS[name].default_config
+    if not options:
+        return default
+    valid = {f.name for f in dataclasses.fields(default)}
+    unknown = sorted(set(options) - valid)
+    if unknown:
+        raise ValueError(f"shield {name!r} has no option {', '.join(unknown)}; its options: "
+                         f"{', '.join(sorted(valid)) or 'none'}")
+    return dataclasses.replace(default, **options)
+
+
+def make_shield(name: str, scene, dt: float = 0.1, config: ShieldConfig | None = None, **options):
+    """The shield `name` for `scene`: its default config, or `config`, with `options` replacing fields."""
+    _check(name, SHIELDS, "shield")
+    if config is None:
+        config = shield_config(name, **options)
+    elif options:
+        config = dataclasses.replace(config, **options)
+    return SHIELDS[name].build(scene, dt, config)
