@@ -225,7 +225,7 @@ def test_step_and_interpolate_agree():
     np.testing.assert_allclose(qdds[:, -1], qdd1, atol=1e-12)
     # constant jerk: the acceleration is linear in time
     np.testing.assert_allclose(qdds[:, 11], a + (a1 - a) * 12 / 24, atol=1e-12)
-    # the FACTS closed forms
+    # the constant-jerk closed forms (section 3.3)
     np.testing.assert_allclose(qd1, v + (a + a1) * 0.05)
     np.testing.assert_allclose(q1, p + v * 0.1 + (a / 3 + a1 / 6) * 0.01)
 

@@ -16,6 +16,7 @@ hot loops multiply instead of divide). `kernels_for(wp.float32)` / `kernels_for(
 one set of functions and kernels per scalar type.
 """
 
+import enum
 import functools
 
 import numpy as np
@@ -24,10 +25,18 @@ import warp as wp
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
 wp.set_module_options({"enable_backward": False})
 
-# Status codes per joint, written by the bounds kernels (the shield counts them into its info).
-STATUS_OK = 0
-STATUS_UNSAFE_STATE = 1  # the state itself had no safe braking trajectory: the range collapsed to braking
-STATUS_NAN_ACTION = 2  # the action was NaN and was replaced by the braking step
+
+
+class Status(enum.IntEnum):
+    """Status per joint, written by the bounds kernels (the shield counts them into its info)."""
+
+    OK = 0
+    UNSAFE_STATE = 1  # the state itself had no safe braking trajectory: the range collapsed to braking
+    NAN_ACTION = 2  # the action was NaN and was replaced by the braking step
+
+
+# the codes as plain ints for the kernels
+STATUS_OK, STATUS_UNSAFE_STATE, STATUS_NAN_ACTION = (int(s) for s in Status)
 
 # Tolerances in normalised units (1 = half the range of a limit), per precision.
 TOLERANCES = {

@@ -23,7 +23,7 @@ lo followed by their braking trajectories) both respect all limits and all limit
 acceleration profile, every blend of them does too (Appendix A). Position, velocity and acceleration limits
 are checked in continuous time inside every step, not only at the decision steps.
 
-The upper bound is found here by bisection on the next acceleration (as suggested in FACTS.md); the kernels use
+The upper bound is found here by bisection on the next acceleration (a simpler correct alternative to the closed forms of section 3.4); the kernels use
 a faster root finder on the same function. Two shaping rules make the extreme trajectories stop exactly on a
 decision step instead of oscillating: the braking trajectory lands exactly at rest (so the upper trajectory
 comes to rest exactly at p_max), and the upper bound is further capped so that v_max is reached with a = 0
