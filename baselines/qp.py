@@ -24,7 +24,7 @@ import warp as wp
 
 from scenes import distance
 from scenes.collision import GeometryArrays
-from scenes.kinematics import PRISMATIC, REVOLUTE, link_transforms_reference
+from scenes.kinematics import JointType, link_transforms_reference
 from shields.base import ShieldConfig, ShieldResult
 from shields.kinematic import KinematicShield
 
@@ -127,9 +127,9 @@ class QPSafetyLayer:
                 col = tree.q_column[node]
                 if 0 <= col < scene.num_joints:
                     axis = tf[:, node, :3, :3] @ tree.axis[node]
-                    if tree.joint_type[node] == REVOLUTE:
+                    if tree.joint_type[node] == JointType.REVOLUTE:
                         jac[:, p, :, col] = np.cross(axis, points[:, p] - tf[:, node, :3, 3])
-                    elif tree.joint_type[node] == PRISMATIC:
+                    elif tree.joint_type[node] == JointType.PRISMATIC:
                         jac[:, p, :, col] = axis
                 node = int(tree.parent[node])
         return jac

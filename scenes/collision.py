@@ -22,7 +22,7 @@ import warp as wp
 
 from scenes import distance
 from scenes.catalog import Box, Floor, box_rotation
-from scenes.kinematics import KinematicTree, TreeArrays, link_transform, tree_arrays
+from scenes.kinematics import JointType, KinematicTree, TreeArrays, link_transform, tree_arrays
 
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
 wp.set_module_options({"enable_backward": False})
@@ -209,7 +209,8 @@ def geometry_arrays(capsules: CapsuleTable, boxes: list[Box], floors: list[Floor
 # ----------------------------------------------------------------------------------------------------------------
 
 NEAR = 0.05  # a pair that never comes closer than this over the sampled poses is taken as unable to collide
-FIXED = 1e-3  # a pair whose distance varies less than this over the sampled poses does not depend on the joints
+# A pair whose distance varies less than this over the sampled poses does not depend on the joints.
+CONSTANT_DISTANCE = 1e-3
 PAIR_SAMPLES = 20000
 PAIR_SEED = 1234
 
@@ -270,7 +271,7 @@ def joints_apart(tree: KinematicTree, a: int, b: int) -> float:
         return float("inf")
     # links strictly below the lowest common ancestor carry the joints on the path
     path = [x for x in pa if x not in common] + [x for x in pb if x not in common]
-    return float(sum(tree.joint_type[x] != 0 for x in path))
+    return float(sum(tree.joint_type[x] != JointType.FIXED for x in path))
 
 
 def candidate_pairs(tree: KinematicTree, capsules: CapsuleTable, boxes, floors, static_links, num_moving: int):
@@ -329,7 +330,7 @@ def select_pairs(tree: KinematicTree, capsules: CapsuleTable, boxes, floors, can
         never_near = low > NEAR
         # a distance that no joint changes (a link turning about its own axis over the table), or that stays
         # within NEAR of a positive minimum (links two joints apart along a chain): these cannot collide
-        fixed = (spread < FIXED) | ((low > 0.0) & (spread < NEAR))
+        fixed = (spread < CONSTANT_DISTANCE) | ((low > 0.0) & (spread < NEAR))
         ok = always | (~touching_home & ~never_near & ~fixed)
         rest = ~always
         report[label] = {"candidates": count, "touching_in_home_pose": int(np.sum(touching_home & rest)),

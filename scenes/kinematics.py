@@ -9,11 +9,15 @@ Conventions: links are numbered in topological order (a parent before its childr
 of the scene; a link's transform is parent * origin * motion(q), with origin the URDF joint origin (for a root
 link: the articulation's base placement) and motion a rotation about (revolute, continuous) or a translation
 along (prismatic) the joint axis. Joint positions come as one row per pose with a column per movable joint.
+
+`JointType` holds the project's one set of joint-type codes: the tree's, the FK kernels' (`link_transform`) and the
+inverse dynamics' (`scenes/dynamics/`, which converts Newton's codes when it reads the Newton model).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import enum
 
 import numpy as np
 import warp as wp
@@ -25,8 +29,22 @@ from robots.model import RobotSpec
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
 wp.set_module_options({"enable_backward": False})
 
-FIXED, REVOLUTE, PRISMATIC = 0, 1, 2
-_JOINT_CODES = {"fixed": FIXED, "revolute": REVOLUTE, "continuous": REVOLUTE, "prismatic": PRISMATIC}
+
+class JointType(enum.IntEnum):
+    """Joint types of a kinematic tree (URDF "continuous" joints are REVOLUTE joints without position limits)."""
+
+    FIXED = 0
+    REVOLUTE = 1
+    PRISMATIC = 2
+
+
+# The same codes for Warp kernels (a kernel compares an int32 array entry with these).
+JOINT_FIXED = wp.constant(int(JointType.FIXED))
+JOINT_REVOLUTE = wp.constant(int(JointType.REVOLUTE))
+JOINT_PRISMATIC = wp.constant(int(JointType.PRISMATIC))
+
+_URDF_JOINT_TYPES = {"fixed": JointType.FIXED, "revolute": JointType.REVOLUTE, "continuous": JointType.REVOLUTE,
+                     "prismatic": JointType.PRISMATIC}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,7 +68,7 @@ class KinematicTree:
     link_names: list[str]  # "<articulation>/<link>"
     parent: np.ndarray  # (L,) int, -1 for a root
     origin: np.ndarray  # (L, 4, 4) in the parent's frame (world for a root)
-    joint_type: np.ndarray  # (L,) FIXED / REVOLUTE / PRISMATIC
+    joint_type: np.ndarray  # (L,) int, JointType codes
     axis: np.ndarray  # (L, 3) unit axis in the joint frame
     q_column: np.ndarray  # (L,) int, column of the joint position, -1 for fixed
     num_q: int
@@ -82,18 +100,18 @@ def build_tree(articulations: list[tuple[str, RobotSpec, Placement]], q_offsets:
             parent.append(parent_index)
             if joint is None:
                 origin.append(placement.matrix())
-                jtype.append(FIXED)
+                jtype.append(int(JointType.FIXED))
                 axis.append(np.array([0.0, 0.0, 1.0]))
                 qcol.append(-1)
             else:
-                code = _JOINT_CODES.get(joint.type)
+                code = _URDF_JOINT_TYPES.get(joint.type)
                 if code is None:
                     raise ValueError(f"{spec.name}: joint {joint.name!r} of type {joint.type!r} is not supported")
                 ax = np.asarray(joint.axis, float)
                 origin.append(joint.origin)
-                jtype.append(code)
+                jtype.append(int(code))
                 axis.append(ax / np.linalg.norm(ax))
-                if code == FIXED:
+                if code == JointType.FIXED:
                     qcol.append(-1)
                 elif joint.name in column:
                     qcol.append(column[joint.name])
@@ -119,9 +137,9 @@ def link_transforms_reference(tree: KinematicTree, q: np.ndarray) -> np.ndarray:
     out = np.empty((n, len(tree.link_names), 4, 4))
     for i in range(len(tree.link_names)):
         motion = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
-        if tree.joint_type[i] == REVOLUTE:
+        if tree.joint_type[i] == JointType.REVOLUTE:
             motion[:, :3, :3] = Rotation.from_rotvec(q[:, tree.q_column[i], None] * tree.axis[i]).as_matrix()
-        elif tree.joint_type[i] == PRISMATIC:
+        elif tree.joint_type[i] == JointType.PRISMATIC:
             motion[:, :3, 3] = q[:, tree.q_column[i], None] * tree.axis[i]
         local = tree.origin[i] @ motion
         out[:, i] = local if tree.parent[i] < 0 else out[:, tree.parent[i]] @ local
@@ -161,11 +179,11 @@ def link_transform(tree: TreeArrays, link: int, q: wp.array2d(dtype=wp.float32),
     """parent * origin * motion(q) for one link of one pose."""
     local = tree.origin[link]
     kind = tree.joint_type[link]
-    if kind == REVOLUTE:
+    if kind == JOINT_REVOLUTE:
         angle = q[pose, tree.q_column[link]]
         local = wp.transform_multiply(local, wp.transform(wp.vec3(0.0), wp.quat_from_axis_angle(tree.axis[link],
                                                                                                  angle)))
-    elif kind == PRISMATIC:
+    elif kind == JOINT_PRISMATIC:
         local = wp.transform_multiply(local, wp.transform(tree.axis[link] * q[pose, tree.q_column[link]],
                                                           wp.quat_identity()))
     return wp.transform_multiply(parent_tf, local)

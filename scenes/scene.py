@@ -217,20 +217,32 @@ class Scene:
 
     @property
     def tracker(self):
-        """The dynamic fidelity's PD tracking on Newton's MuJoCo solver (scenes/dynamics.py), built on first use."""
+        """The dynamic fidelity's PD tracking on Newton's MuJoCo solver (scenes/dynamics/), built on first use."""
         if getattr(self, "_tracker", None) is None:
             from scenes.dynamics import SetpointTracker
 
-            self._tracker = SetpointTracker(self.model, dt=0.1, substeps=self.SUBSTEPS)
+            tracker = SetpointTracker(self.model, dt=0.1, substeps=self.SUBSTEPS)
+            self._check_dynamics_chain(tracker.dynamics.template)
+            self._tracker = tracker
         return self._tracker
 
     @property
     def inverse_dynamics(self):
+        """Inverse dynamics of the robots from the Newton model (scenes/dynamics/), built on first use."""
         if getattr(self, "_inverse_dynamics", None) is None:
             from scenes.dynamics import InverseDynamics
 
-            self._inverse_dynamics = InverseDynamics(self.model)
+            dynamics = InverseDynamics(self.model)
+            self._check_dynamics_chain(dynamics.template)
+            self._inverse_dynamics = dynamics
         return self._inverse_dynamics
+
+    def _check_dynamics_chain(self, template):
+        """The dynamics read the Newton model (its inertias, armature and damping are what MuJoCo simulates), the
+        distances this scene's kinematic tree: raise ValueError unless both describe the same robot chain."""
+        from scenes.dynamics import check_same_chain
+
+        check_same_chain(template, self.tree, self.limits.names)
 
     def track(self, q_set, qd_set, qdd_set):
         """One decision step of the actual robots along setpoints (W, n, J) at t = dt k / n, k = 1..n (from

@@ -420,7 +420,7 @@ def sampling_tolerance(scene, dt: float = 0.1, checks_per_step: int = 3, poses: 
     (prismatic: 1). So the tolerance is dt / (2 checks) x max over pairs of the two capsules' speed bounds,
     with |v_j| <= v_max_j and r_j maximised over `poses` random poses. It is a bound, loose by design; the
     benchmark reports the closest distances actually reached beside it."""
-    from scenes.kinematics import PRISMATIC, REVOLUTE, link_transforms_reference
+    from scenes.kinematics import JointType, link_transforms_reference
 
     tree, caps = scene.tree, scene.capsules
     rng = np.random.default_rng(seed)
@@ -439,9 +439,9 @@ def sampling_tolerance(scene, dt: float = 0.1, checks_per_step: int = 3, poses: 
         while node >= 0:
             col = tree.q_column[node]
             if 0 <= col < scene.num_joints:
-                if tree.joint_type[node] == PRISMATIC:
+                if tree.joint_type[node] == JointType.PRISMATIC:
                     speed[c] += v_max[col]
-                elif tree.joint_type[node] == REVOLUTE:
+                elif tree.joint_type[node] == JointType.REVOLUTE:
                     axis = tf[:, node, :3, :3] @ tree.axis[node]
                     rel = ends - tf[:, node, None, :3, 3]
                     off_axis = rel - (rel @ axis[:, :, None]) * axis[:, None, :]

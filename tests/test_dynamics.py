@@ -1,7 +1,10 @@
-"""scenes.dynamics: inverse dynamics against MuJoCo and Newton, gravity by hand, setpoint tracking (CPU only)."""
+"""scenes.dynamics: inverse dynamics against MuJoCo and Newton, gravity by hand, the Newton model and the scene's
+kinematic tree as one chain, setpoint tracking (CPU only)."""
 
 from __future__ import annotations
 
+import dataclasses
+import re
 import warnings
 
 import numpy as np
@@ -12,7 +15,15 @@ newton = pytest.importorskip("newton")
 mujoco = pytest.importorskip("mujoco")
 
 import robots  # noqa: E402
-from scenes.dynamics import InverseDynamics, SetpointTracker  # noqa: E402
+import scenes  # noqa: E402
+from scenes.dynamics import (  # noqa: E402
+    InverseDynamics,
+    SetpointTracker,
+    check_same_chain,
+    newton_joint_types,
+    world_template,
+)
+from scenes.kinematics import JointType  # noqa: E402
 from shields.kinematic import KinematicShield  # noqa: E402
 
 DT = 0.1
@@ -181,6 +192,71 @@ def test_gravity_torques_by_hand(models):
 def test_rejects_a_floating_base():
     with pytest.raises(ValueError, match="fixed-base"):
         InverseDynamics(build_model("iiwa7", floating=True))
+
+
+# ------------------------------------------------------------------------------------------------------------
+# One chain: the Newton model the dynamics read against the scene's kinematic tree (read from the same URDFs)
+@pytest.mark.filterwarnings("ignore:Inertia validation corrected")
+@pytest.mark.parametrize("name", scenes.names())
+def test_newton_template_and_tree_are_one_chain(name):
+    """Every scene's Newton world template and kinematic tree: the same controlled DOFs in the same column order,
+    the same JointType codes, the same world-frame axes and anchors (the human's columns are not in the Newton
+    model: only the robots' part is compared). Building the scene's inverse dynamics runs the same check."""
+    scene = scenes.make(name, num_worlds=2)
+    model = scene.model
+    template = world_template(model)
+    assert template.num_dofs == scene.num_joints <= scene.tree.num_q
+    codes = newton_joint_types()
+    world0 = model.joint_type.numpy()[model.joint_world.numpy() == 0]
+    assert sorted(template.joint_type.tolist()) == sorted(int(codes[int(k)]) for k in world0)
+    assert set(template.joint_type.tolist()) <= {int(k) for k in JointType}
+    check_same_chain(template, scene.tree, scene.limits.names)
+    assert scene.inverse_dynamics.template.num_dofs == scene.num_joints
+
+
+def altered(tree, **arrays):
+    """A copy of the tree with some of its arrays replaced (the scene's own tree is shared and stays intact)."""
+    return dataclasses.replace(tree, **{k: np.asarray(v).copy() for k, v in arrays.items()})
+
+
+@pytest.mark.filterwarnings("ignore:Inertia validation corrected")
+def test_an_altered_tree_is_rejected():
+    """A flipped axis, a swapped joint type, two swapped columns or a misnamed joint: each is reported at the first
+    mismatching joint, and the scene refuses to build its inverse dynamics on such a tree."""
+    scene = scenes.make("armar6")
+    template = world_template(scene.model)
+    tree, names = scene.tree, scene.limits.names
+    link_of = {int(c): i for i, c in enumerate(tree.q_column) if c >= 0}
+    col = 3
+    link = link_of[col]
+    assert tree.joint_type[link] == JointType.REVOLUTE
+
+    flipped = altered(tree, axis=tree.axis)
+    flipped.axis[link] *= -1.0
+    joint = re.escape(repr(names[col]))
+    with pytest.raises(ValueError, match=f"at joint {joint} \\(column {col}\\): world-frame axes differ"):
+        check_same_chain(template, flipped, names)
+
+    swapped_type = altered(tree, joint_type=tree.joint_type)
+    swapped_type.joint_type[link] = JointType.PRISMATIC
+    with pytest.raises(ValueError, match=f"{joint}.*REVOLUTE in the Newton model, PRISMATIC"):
+        check_same_chain(template, swapped_type, names)
+
+    swapped_columns = altered(tree, q_column=tree.q_column)
+    swapped_columns.q_column[[link_of[col], link_of[col + 1]]] = col + 1, col
+    with pytest.raises(ValueError, match=f"{joint}.*axes differ"):
+        check_same_chain(template, swapped_columns, names)
+
+    misnamed = list(names)
+    misnamed[col], misnamed[col + 1] = misnamed[col + 1], misnamed[col]
+    with pytest.raises(ValueError, match=f"{re.escape(repr(misnamed[col]))}.*the Newton model's DOF {col} is"):
+        check_same_chain(template, tree, misnamed)
+    with pytest.raises(ValueError, match="17 DOFs, the scene 16 controlled joints"):
+        check_same_chain(template, tree, names[:-1])
+
+    scene.tree = flipped
+    with pytest.raises(ValueError, match="world-frame axes differ"):
+        scene.inverse_dynamics  # noqa: B018
 
 
 # ------------------------------------------------------------------------------------------------------------

@@ -107,16 +107,20 @@ class HumanReachAgent:
                   outputs=[action], device=self.device)
         return action
 
-    def step(self, dt: float, action=None):
+    def step(self, dt: float, action=None, samples: int = 0):
         """One decision step of the human: `action` (W, 8) in [-1, 1] (default: the scripted controller's)
-        through the human's kinematic mapping; the body gets the next state."""
+        through the human's kinematic mapping; the body gets the next state. With `samples` > 0, returns the
+        body's joint positions at t = dt k / samples, k = 1..samples, of this step (W, samples, 8), so that a
+        judge sees the human where it is between decisions."""
         if abs(dt - self.dt) > 1e-12:
             raise ValueError(f"the human moves in decision steps of {self.dt} s, got {dt}")
         body = self.body
         if action is None:
             action = self.scripted_action()
         qdd_next = self.kinematic.next_acceleration(action, body.q, body.qd, body.qdd)
+        poses = self.kinematic.interpolate(body.q, body.qd, body.qdd, qdd_next, samples)[0] if samples else None
         body.set_state(*self.kinematic.step(body.q, body.qd, body.qdd, qdd_next))
         wp.launch(_arrival_kernel, dim=self.num_worlds, inputs=[body.q, body.qd, self.target, self.age, float(dt)],
                   outputs=[self.need], device=self.device)
         self._new_targets()
+        return poses

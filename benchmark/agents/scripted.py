@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from scenes.kinematics import FIXED
+from scenes.kinematics import JointType
 
 KP, KD = 16.0, 8.0  # 1/s^2, 1/s: desired acceleration = KP (goal - q) - KD qd, critically damped
 
@@ -21,7 +21,7 @@ def arm_joints(scene) -> list[np.ndarray]:
         cols, node = [], link
         while node >= 0:
             col = tree.q_column[node]
-            if tree.joint_type[node] != FIXED and 0 <= col < scene.num_joints:
+            if tree.joint_type[node] != JointType.FIXED and 0 <= col < scene.num_joints:
                 cols.append(int(col))
             node = tree.parent[node]
         out.append(np.array(sorted(cols)))

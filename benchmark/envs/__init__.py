@@ -3,8 +3,8 @@ over them: PettingZoo's ParallelEnv (parallel.py) and rsl-rl's VecEnv (rsl.py, i
 rsl-rl)."""
 
 from benchmark.envs.config import EnvConfig
-from benchmark.envs.core import COLLISION_CHECKS, BatchedEnv, make_env
+from benchmark.envs.core import BatchedEnv, make_env
 from benchmark.envs.episodes import COLLISION_CATEGORIES, Episode, Episodes
 
-__all__ = ["COLLISION_CATEGORIES", "COLLISION_CHECKS", "BatchedEnv", "EnvConfig", "Episode", "Episodes",
+__all__ = ["COLLISION_CATEGORIES", "BatchedEnv", "EnvConfig", "Episode", "Episodes",
            "make_env"]

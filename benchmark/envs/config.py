@@ -33,6 +33,9 @@ class EnvConfig:
     penalty: str | None = None  # registry.PENALTIES; default: the shield's own (the penalty baselines)
     measure_torque: bool | None = None  # torque metric; default: only under dynamic fidelity
     human_policy: str = "scripted"  # registry.HUMAN_POLICIES: what moves the human of the human scene
+    # the judge: poses checked per decision step, at t = dt k / n, k = 1..n (the actual robot under dynamic
+    # fidelity, the setpoints under kinematic); 24 per 0.1 s is the thesis' 240 Hz (Table 4.2)
+    judge_samples: int = 24
 
     def __post_init__(self):
         import scenes
@@ -56,11 +59,23 @@ class EnvConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
+        if isinstance(self.judge_samples, bool) or not (isinstance(self.judge_samples, int)
+                                                         and self.judge_samples >= 1):
+            raise ValueError(f"judge_samples must be a positive integer, got {self.judge_samples!r}")
+        if self.fidelity == "dynamic" and scenes.Scene.SUBSTEPS % self.judge_samples:
+            raise ValueError(f"judge_samples: under dynamic fidelity the actual robot is simulated at "
+                             f"{scenes.Scene.SUBSTEPS} sub-steps per decision; judge_samples must divide it, got "
+                             f"{self.judge_samples}")
         if self.shield_config is not None:
             expected = type(registry.SHIELDS[self.shield].default_config)
             if type(self.shield_config) is not expected:
                 raise ValueError(f"shield {self.shield!r} takes a {expected.__name__}, got "
                                  f"{type(self.shield_config).__name__}")
+
+    @property
+    def judged_on(self) -> str:
+        """What the judge checks: the actual robot (dynamic fidelity) or the setpoints (kinematic)."""
+        return "actual" if self.fidelity == "dynamic" else "setpoints"
 
     @property
     def resolved_shield_config(self) -> ShieldConfig:

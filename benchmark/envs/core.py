@@ -43,8 +43,6 @@ from shields.kinematic import KinematicShield  # the mapping every environment a
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
 wp.set_module_options({"enable_backward": False})
 
-COLLISION_CHECKS = 2  # actual poses judged per decision step (mid-step and end)
-
 
 class BatchedEnv:
     """W worlds of one scene and task, stepped together. Use `make_env`."""
@@ -170,43 +168,50 @@ class BatchedEnv:
         return self.shield.filter((s.q, s.qd, s.qdd), action)
 
     def _simulate(self, decision: ShieldResult) -> dict:
-        """Execute the decision: the setpoints' sub-steps, the actual robot's motion along them, the next
-        setpoints, the moving obstacles' step; returns the actual sub-step poses and the torques to judge."""
+        """Execute the decision: the setpoints along the step, the actual robot's motion along them, the next
+        setpoints, the moving obstacles' (or the human agent's) step. Returns what the judge checks: the actual
+        poses at the judge's n samples t = dt k / n, k = 1..n (setpoints under kinematic fidelity), the
+        human's poses at the same times, and the torques."""
         scene, s, W = self.scene, self.state, self.num_worlds
-        n = scene.SUBSTEPS
-        qs, qds, qdds = self.kinematic.interpolate(s.q, s.qd, s.qdd, decision.qdd_next, n)
+        n = self.config.judge_samples
         if scene.fidelity == "dynamic":
+            sub = scene.SUBSTEPS  # the tracker's sub-steps; n divides it (EnvConfig)
+            qs, qds, qdds = self.kinematic.interpolate(s.q, s.qd, s.qdd, decision.qdd_next, sub)
             actual_q, _, torque = scene.track(qs, qds, qdds)
+            judged = actual_q
+            if n != sub:
+                judged = wp.empty((W, n, self.num_actions), dtype=wp.float32, device=self.device)
+                wp.launch(kernels.pick_substeps_kernel, dim=judged.shape, inputs=[actual_q, sub // n],
+                          outputs=[judged], device=self.device)
         else:
-            actual_q = qs
+            qs, qds, qdds = self.kinematic.interpolate(s.q, s.qd, s.qdd, decision.qdd_next, n)
+            judged = qs
             torque = scene.inverse_dynamics.torques(qs, qds, qdds) if self.measure_torque else None
         if not self.measure_torque:
             torque = wp.zeros((W, 0, self.num_actions), dtype=wp.float32, device=self.device)
         s.q, s.qd, s.qdd = self.kinematic.step(s.q, s.qd, s.qdd, decision.qdd_next)
+        human_q = None
         if scene.moving is not None:
             if scene.moving.autonomous:
                 scene.moving.step(self.dt)
             else:
-                self.human.step(self.dt, action=self.human_action)
-        return {"actual_q": actual_q, "torque": torque, "substeps": n}
+                human_q = self.human.step(self.dt, action=self.human_action, samples=n)
+        return {"judged_q": judged, "human_q": human_q, "torque": torque, "samples": n}
 
-    def _judged_poses(self, sim: dict) -> tuple[wp.array, tuple | None]:
-        """The actual poses the judge checks (COLLISION_CHECKS per step) and the rigid moving obstacles there."""
-        W, n = self.num_worlds, sim["substeps"]
-        checks = wp.empty((W, COLLISION_CHECKS, self.num_actions), dtype=wp.float32, device=self.device)
-        wp.launch(kernels.pick_substeps_kernel, dim=checks.shape, inputs=[sim["actual_q"], n // COLLISION_CHECKS],
-                  outputs=[checks], device=self.device)
-        moving = None
-        if self.scene.moving is not None and self.scene.moving.num_rigid:
-            moving = self.scene.moving.rigid_capsules_at([-self.dt / 2.0, 0.0])
-        return checks, moving
+    def _judged_obstacles(self, samples: int) -> tuple | None:
+        """The rigid moving obstacles at the judge's sample times of the step just simulated (their clock is
+        already at the step's end)."""
+        if self.scene.moving is None or not self.scene.moving.num_rigid:
+            return None
+        times = self.dt * (np.arange(1, samples + 1) / samples - 1.0)
+        return self.scene.moving.rigid_capsules_at(times)
 
     def _get_dones(self, sim: dict, decision: ShieldResult):
-        """Judge the step (collisions of the actual robot, closest distance, torques, limits), update the episode
-        counters; terminated on a collision (reach task), truncated at the episode's end."""
+        """Judge the step at its samples (collisions, closest distance per category, torques, limits), update the
+        episode counters; terminated on a collision (reach task), truncated at the episode's end."""
         s, W = self.state, self.num_worlds
-        checks, moving = self._judged_poses(sim)
-        dist = self.scene.distances(checks, moving=moving).distance
+        moving = self._judged_obstacles(sim["samples"])
+        dist = self.scene.distances(sim["judged_q"], human_q=sim["human_q"], moving=moving).distance
         terminated = wp.empty(W, dtype=wp.int32, device=self.device)
         truncated = wp.empty(W, dtype=wp.int32, device=self.device)
         wp.launch(kernels.step_stats_kernel, dim=W,
@@ -225,7 +230,7 @@ class BatchedEnv:
         penalty = tasks.PENALTY_CODES[self.penalty]
         if self.task == "reach":
             end = wp.empty((W, 1, self.num_actions), dtype=wp.float32, device=self.device)
-            wp.launch(kernels.pick_substeps_kernel, dim=end.shape, inputs=[sim["actual_q"], sim["substeps"]],
+            wp.launch(kernels.pick_substeps_kernel, dim=end.shape, inputs=[sim["judged_q"], sim["samples"]],
                       outputs=[end], device=self.device)
             tips = self.scene.tip_positions(end).reshape((W, self.num_arms))
             wp.launch(tasks.reach_progress_kernel, dim=W,
@@ -340,7 +345,8 @@ class BatchedEnv:
         return Episodes(
             world=worlds, seconds=seconds, reward=s.reward_sum[worlds].copy(),
             targets_per_second_per_arm=s.reached_count[worlds] / seconds[:, None],
-            closest_distance=closest.astype(np.float64), adjustment_rate=adjusted / np.maximum(n, 1),
+            closest_distance=closest.min(axis=1).astype(np.float64),
+            closest_per_category=closest.astype(np.float64), adjustment_rate=adjusted / np.maximum(n, 1),
             collided=collided.astype(bool), torque_violation=torque_bad.astype(bool),
             time_until_collision=np.where(terminated[worlds] == 1, seconds, np.nan),
             kinematic_violation_rate=kin_bad / np.maximum(n, 1),

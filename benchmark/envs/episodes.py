@@ -19,7 +19,8 @@ class Episode:
     reward: float
     targets_per_second: float
     targets_per_second_per_arm: list
-    closest_distance: float  # m, actual positions
+    closest_distance: float  # m, over all categories, judged poses (actual positions under dynamic fidelity)
+    closest_per_category: dict  # category -> m (1000 m where the scene has no pair of that category)
     adjustment_rate: float
     collision: dict  # category -> bool
     torque_violation: bool
@@ -42,6 +43,7 @@ class Episodes:
     reward: np.ndarray
     targets_per_second_per_arm: np.ndarray  # (n, arms)
     closest_distance: np.ndarray
+    closest_per_category: np.ndarray  # (n, 3) m, COLLISION_CATEGORIES
     adjustment_rate: np.ndarray
     collided: np.ndarray  # (n, 3) bool, COLLISION_CATEGORIES
     torque_violation: np.ndarray  # bool
@@ -69,7 +71,9 @@ class Episodes:
             world=int(self.world[i]), seconds=float(self.seconds[i]), reward=float(self.reward[i]),
             targets_per_second=float(self.targets_per_second_per_arm[i].sum()),
             targets_per_second_per_arm=self.targets_per_second_per_arm[i].tolist(),
-            closest_distance=float(self.closest_distance[i]), adjustment_rate=float(self.adjustment_rate[i]),
+            closest_distance=float(self.closest_distance[i]),
+            closest_per_category={c: float(v) for c, v in zip(COLLISION_CATEGORIES, self.closest_per_category[i])},
+            adjustment_rate=float(self.adjustment_rate[i]),
             collision={c: bool(v) for c, v in zip(COLLISION_CATEGORIES, self.collided[i])},
             torque_violation=bool(self.torque_violation[i]),
             time_until_collision=None if np.isnan(t) else float(t),

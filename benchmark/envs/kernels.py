@@ -43,7 +43,7 @@ def reset_worlds_kernel(reset: wp.array(dtype=wp.int32), start: wp.array2d(dtype
                         q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
                         qdd: wp.array2d(dtype=wp.float32), steps: wp.array(dtype=wp.int32),
                         adjusted: wp.array(dtype=wp.int32), torque_bad: wp.array(dtype=wp.int32),
-                        kin_bad: wp.array(dtype=wp.int32), closest: wp.array(dtype=wp.float32),
+                        kin_bad: wp.array(dtype=wp.int32), closest: wp.array2d(dtype=wp.float32),
                         collided: wp.array2d(dtype=wp.int32), term_sums: wp.array2d(dtype=wp.float32)):
     """Worlds with reset[w] != 0 start a new episode at rest in pose start[w], with cleared counters."""
     w = wp.tid()
@@ -57,9 +57,9 @@ def reset_worlds_kernel(reset: wp.array(dtype=wp.int32), start: wp.array2d(dtype
     adjusted[w] = 0
     torque_bad[w] = 0
     kin_bad[w] = 0
-    closest[w] = 1.0e3
     for c in range(collided.shape[1]):
         collided[w, c] = 0
+        closest[w, c] = 1.0e3
     for t in range(term_sums.shape[1]):
         term_sums[w, t] = 0.0
 
@@ -70,7 +70,7 @@ def step_stats_kernel(dist: wp.array3d(dtype=wp.float32), check_collisions: int,
                       tau_max: wp.array(dtype=wp.float32), q: wp.array2d(dtype=wp.float32),
                       qd: wp.array2d(dtype=wp.float32), p_lo: wp.array(dtype=wp.float32),
                       p_hi: wp.array(dtype=wp.float32), v_max: wp.array(dtype=wp.float32),
-                      max_steps: int, steps: wp.array(dtype=wp.int32), closest: wp.array(dtype=wp.float32),
+                      max_steps: int, steps: wp.array(dtype=wp.int32), closest: wp.array2d(dtype=wp.float32),
                       adjusted_count: wp.array(dtype=wp.int32), collided: wp.array2d(dtype=wp.int32),
                       torque_bad: wp.array(dtype=wp.int32), kin_bad: wp.array(dtype=wp.int32),
                       terminated: wp.array(dtype=wp.int32), truncated: wp.array(dtype=wp.int32)):
@@ -80,7 +80,10 @@ def step_stats_kernel(dist: wp.array3d(dtype=wp.float32), check_collisions: int,
     for s in range(dist.shape[1]):
         for c in range(3):
             d = dist[w, s, c]
-            closest[w] = wp.min(closest[w], d)
+            # fail closed: a distance that is not a number counts as a collision
+            if wp.isnan(d):
+                d = -1.0e3
+            closest[w, c] = wp.min(closest[w, c], d)
             if d < 0.0 and check_collisions != 0:
                 collided[w, c] = 1
                 hit = 1

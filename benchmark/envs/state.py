@@ -23,7 +23,8 @@ class EnvState:
     d_prev: wp.array
     d_init: wp.array
     nearest: wp.array
-    # per-episode counters (W,) and (W, 3): steps, closest distance, adjustments, collisions per category,
+    # per-episode counters (W,) and (W, 3): steps, closest distance per category, adjustments, collisions per
+    # category,
     # torque and kinematic violations, and the sums of the reward terms (W, T)
     steps: wp.array
     closest: wp.array
@@ -48,7 +49,7 @@ class EnvState:
         return cls(q=zeros((worlds, joints)), qd=zeros((worlds, joints)), qdd=zeros((worlds, joints)),
                    target=zeros((worlds, k), wp.vec3), target_arm=zeros((worlds, k), wp.int32),
                    d_prev=zeros((worlds, k)), d_init=zeros((worlds, k)), nearest=zeros((worlds, k), wp.vec3),
-                   steps=zeros(worlds, wp.int32), closest=zeros(worlds), adjusted_count=zeros(worlds, wp.int32),
+                   steps=zeros(worlds, wp.int32), closest=zeros((worlds, 3)), adjusted_count=zeros(worlds, wp.int32),
                    collided=zeros((worlds, 3), wp.int32), torque_bad=zeros(worlds, wp.int32),
                    kin_bad=zeros(worlds, wp.int32), term_sums=zeros((worlds, terms)),
                    goal_q=np.zeros((worlds, k, joints), np.float32), next_arm=np.zeros(worlds, np.int64),
