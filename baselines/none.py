@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from shields.base import ShieldConfig, ShieldResult
+from shields.base import ShieldConfig, ShieldResult, accept_every_start
 
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
 wp.set_module_options({"enable_backward": False})
@@ -42,6 +42,9 @@ class NoShield:
 
     def reset(self, q, qd=None, qdd=None, worlds=None):
         pass
+
+    def accepts_start(self, q, worlds=None) -> np.ndarray:
+        return accept_every_start(q, worlds)
 
     def filter(self, state, action) -> ShieldResult:
         q = state[0]

@@ -25,7 +25,7 @@ import warp as wp
 from scenes import distance
 from scenes.collision import GeometryArrays
 from scenes.kinematics import JointType, link_transforms_reference
-from shields.base import ShieldConfig, ShieldResult
+from shields.base import ShieldConfig, ShieldResult, accept_every_start
 from shields.kinematic import KinematicShield
 
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
@@ -115,6 +115,9 @@ class QPSafetyLayer:
 
     def reset(self, q, qd=None, qdd=None, worlds=None):
         pass
+
+    def accepts_start(self, q, worlds=None) -> np.ndarray:
+        return accept_every_start(q, worlds)
 
     def _point_jacobians(self, tf: np.ndarray, links: np.ndarray, points: np.ndarray) -> np.ndarray:
         """(W, P, 3, J): d point / d q for points fixed to `links` (P,), world positions points (W, P, 3)."""

@@ -1,5 +1,6 @@
 """Leaderboard figures: per scene, target points per second against episodes with a collision and against the
-action adjustment rate, one marker per shield, one colour per policy, error bars = 95 % CI over seeds."""
+action adjustment rate, one marker per shield, one colour per policy; error bars: the leaderboard's 95 % intervals
+(rates: Wilson over the pooled episodes; target points per second: t over seeds; none with one seed)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,9 @@ COLOURS = {"random": "#1f77b4", "scripted_reach": "#d62728"}
 
 
 def plot_leaderboard(table: list[dict], out_dir: Path) -> list[Path]:
+    """Write out_dir/leaderboard.png from an aggregated leaderboard (`benchmark.leaderboard.aggregate`)."""
+    if not table:
+        raise ValueError("no results to plot")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
@@ -38,7 +42,9 @@ def plot_leaderboard(table: list[dict], out_dir: Path) -> list[Path]:
     handles += [plt.Line2D([], [], marker="o", linestyle="none", color=c, label=p) for p, c in COLOURS.items()
                 if any(e["policy"] == p for e in table)]
     fig.legend(handles=handles, loc="upper center", ncol=len(handles), fontsize=8)
-    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    fig.text(0.01, 0.005, "error bars: 95 % intervals; rates: Wilson over the pooled episodes, target points/s: t "
+                          "over seeds (none with one seed)", fontsize=7, va="bottom")
+    fig.tight_layout(rect=(0, 0.02, 1, 0.97))
     path = out_dir / "leaderboard.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -47,5 +53,8 @@ def plot_leaderboard(table: list[dict], out_dir: Path) -> list[Path]:
 
 
 def _ci(entry, key):
-    value = entry.get(key + "_ci")
-    return None if value is None or not np.isfinite(value) else value
+    """The interval (low, high) as matplotlib's asymmetric error [[below], [above]], or None."""
+    interval, value = entry.get(key + "_ci"), entry[key]
+    if interval is None or not np.isfinite(value) or not np.all(np.isfinite(interval)):
+        return None
+    return [[max(value - interval[0], 0.0)], [max(interval[1] - value, 0.0)]]

@@ -34,6 +34,21 @@ def _is_torch(x) -> bool:
     return type(x).__module__.startswith("torch")
 
 
+def torch_device_matches(torch_device, device) -> bool:
+    """Whether a torch device is the Warp device itself, not only of its type: a tensor on cuda:1 is not on
+    cuda:0 (an index-less "cuda" means torch's current device)."""
+    if torch_device.type != ("cuda" if device.is_cuda else "cpu"):
+        return False
+    if not device.is_cuda:
+        return True
+    index = torch_device.index
+    if index is None:
+        import torch
+
+        index = torch.cuda.current_device()
+    return index == device.ordinal
+
+
 def as_warp(x, name: str, dtype, device, num_joints: int, ndim: int = 2) -> tuple[wp.array, ArrayKind]:
     """`x` as a Warp array of `ndim` dimensions ending in `num_joints` on `device` (missing leading dimensions are
     taken as 1: a (J,) input is one world); a view where possible. Raises ValueError naming `name`."""
@@ -53,7 +68,7 @@ def as_warp(x, name: str, dtype, device, num_joints: int, ndim: int = 2) -> tupl
         library = "torch"
         t = x.detach()
         want = torch.float64 if np_dtype == np.float64 else torch.float32
-        if t.device.type != ("cuda" if device.is_cuda else "cpu"):
+        if not torch_device_matches(t.device, device):
             raise ValueError(f"{name}: tensor on {t.device}, expected {device}")
         arr = wp.from_torch(t.to(want).contiguous(), dtype=scalar)
     else:

@@ -113,6 +113,14 @@ def place_capsules_kernel(tree: TreeArrays, geo: GeometryArrays, q: wp.array2d(d
         p1[pose, c] = wp.transform_point(tf, geo.capsule_p1[c])
 
 
+@wp.func
+def fail_closed(d: float):
+    """A distance that is not a number (a NaN pose or obstacle) counts as a deep collision, never as far away."""
+    if wp.isnan(d):
+        return -float(FAR)
+    return d
+
+
 @wp.kernel
 def min_distances_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1: wp.array2d(dtype=wp.vec3),
                          moving_p0: wp.array2d(dtype=wp.vec3), moving_p1: wp.array2d(dtype=wp.vec3),
@@ -140,6 +148,7 @@ def min_distances_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1:
         j = geo.cc[k][1]
         d = distance.segment_segment_distance(p0[pose, i], p1[pose, i], p0[pose, j], p1[pose, j]) \
             - geo.capsule_radius[i] - geo.capsule_radius[j]
+        d = fail_closed(d)
         if geo.cc_category[k] == SELF:
             if d < best_self:
                 best_self = d
@@ -151,22 +160,24 @@ def min_distances_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1:
     for k in range(n_cb):
         i = geo.cb[k][0]
         b = geo.cb[k][1]
-        d = distance.segment_box_distance(p0[pose, i], p1[pose, i], geo.box_center[b], geo.box_rotation[b],
-                                          geo.box_half[b]) - geo.capsule_radius[i]
+        d = fail_closed(distance.segment_box_distance(p0[pose, i], p1[pose, i], geo.box_center[b],
+                                                      geo.box_rotation[b], geo.box_half[b]) - geo.capsule_radius[i])
         if d < best_static:
             best_static = d
             arg_static = n_cc + k
     for k in range(geo.cf.shape[0]):
         i = geo.cf[k][0]
-        d = wp.min(p0[pose, i][2], p1[pose, i][2]) - geo.floor_height[geo.cf[k][1]] - geo.capsule_radius[i]
+        d = fail_closed(wp.min(p0[pose, i][2], p1[pose, i][2]) - geo.floor_height[geo.cf[k][1]]
+                        - geo.capsule_radius[i])
         if d < best_static:
             best_static = d
             arg_static = n_cc + n_cb + k
     for k in range(geo.cm.shape[0]):
         i = geo.cm[k][0]
         m = geo.cm[k][1]
-        d = distance.segment_segment_distance(p0[pose, i], p1[pose, i], moving_p0[pose, m], moving_p1[pose, m]) \
-            - geo.capsule_radius[i] - moving_radius[pose, m]
+        d = fail_closed(distance.segment_segment_distance(p0[pose, i], p1[pose, i], moving_p0[pose, m],
+                                                          moving_p1[pose, m])
+                        - geo.capsule_radius[i] - moving_radius[pose, m])
         if d < best_moving:
             best_moving = d
             arg_moving = k

@@ -32,6 +32,7 @@ FIDELITIES = ("dynamic", "kinematic")
 SAFETY_DISTANCE = 0.01
 POSE_MARGIN_OBSTACLES = 0.09
 POSE_MARGIN_SELF = 0.04
+POSE_MARGIN_MOVING = 0.09  # start poses keep this (plus the safety distance) from the moving obstacles too
 
 
 @dataclasses.dataclass
@@ -86,14 +87,14 @@ def _random_poses_kernel(seed: int, attempt: int, low: wp.array(dtype=wp.float32
 
 @wp.kernel
 def _choose_poses_kernel(candidates: wp.array3d(dtype=wp.float32), dist: wp.array3d(dtype=wp.float32),
-                         need: wp.array(dtype=wp.int32), min_self: float, min_static: float,
+                         need: wp.array(dtype=wp.int32), min_self: float, min_static: float, min_moving: float,
                          out: wp.array2d(dtype=wp.float32)):
     """For each world still needing a pose (need[w] > 0), take its first candidate that keeps the margins."""
     w = wp.tid()
     if need[w] == 0:
         return
     for k in range(candidates.shape[1]):
-        if dist[w, k, 0] >= min_self and dist[w, k, 1] >= min_static:
+        if dist[w, k, 0] >= min_self and dist[w, k, 1] >= min_static and dist[w, k, 2] >= min_moving:
             for j in range(candidates.shape[2]):
                 out[w, j] = candidates[w, k, j]
             need[w] = 0
@@ -162,8 +163,9 @@ def _position_range(limits: JointLimits) -> tuple[np.ndarray, np.ndarray]:
 class Scene:
     """Use `scenes.make(name, ...)` to build one."""
 
-    def __init__(self, spec: SceneSpec, num_worlds: int, device, fidelity: str, seed: int):
+    def __init__(self, spec: SceneSpec, num_worlds: int, device, fidelity: str, seed: int, dt: float = 0.1):
         self.spec = spec
+        self.dt = float(dt)  # s between decisions: the dynamic fidelity's tracker steps the robots this long
         self.name = spec.name
         self.num_worlds = num_worlds
         self.device = wp.get_device(device)
@@ -208,7 +210,7 @@ class Scene:
         return self._model
 
     # ------------------------------------------------------------------------------------------------------
-    SUBSTEPS = 24  # simulator sub-steps per 0.1 s decision (the setpoints are interpolated at these)
+    SUBSTEPS = 24  # simulator sub-steps per decision (the setpoints are interpolated at these)
 
     def reset_robots(self, q, worlds=None):
         """Put the actual robots of the given worlds (default all) at rest at joint positions q (W, J)."""
@@ -221,7 +223,7 @@ class Scene:
         if getattr(self, "_tracker", None) is None:
             from scenes.dynamics import SetpointTracker
 
-            tracker = SetpointTracker(self.model, dt=0.1, substeps=self.SUBSTEPS)
+            tracker = SetpointTracker(self.model, dt=self.dt, substeps=self.SUBSTEPS)
             self._check_dynamics_chain(tracker.dynamics.template)
             self._tracker = tracker
         return self._tracker
@@ -245,14 +247,17 @@ class Scene:
         check_same_chain(template, self.tree, self.limits.names)
 
     def track(self, q_set, qd_set, qdd_set):
-        """One decision step of the actual robots along setpoints (W, n, J) at t = dt k / n, k = 1..n (from
-        `KinematicShield.interpolate`): fidelity "dynamic" simulates PD drives in Newton's MuJoCo solver,
-        "kinematic" makes the actual state the setpoint. Returns (q, qd, torque), each (W, n, J): torque is what
-        the drives applied (dynamic) or the inverse dynamics of the setpoints (kinematic)."""
+        """One decision step (`self.dt`) of the actual robots along setpoints (W, n, J) at t = dt k / n, k = 1..n
+        (from `KinematicShield.interpolate`): fidelity "dynamic" simulates PD drives in Newton's MuJoCo solver,
+        "kinematic" makes the actual state the setpoint. Returns a `dynamics.TrackingStep` (q, qd, torque,
+        requested), each (W, n, J): torque is what the drives applied and requested what they asked for before
+        clamping (dynamic), or both the inverse dynamics of the setpoints (kinematic)."""
         if self.fidelity == "dynamic":
-            step = self.tracker.step(q_set, qd_set, qdd_set)
-            return step.q, step.qd, step.torque
-        return q_set, qd_set, self.inverse_dynamics.torques(q_set, qd_set, qdd_set)
+            return self.tracker.step(q_set, qd_set, qdd_set)
+        from scenes.dynamics import TrackingStep
+
+        tau = self.inverse_dynamics.torques(q_set, qd_set, qdd_set)
+        return TrackingStep(q_set, qd_set, tau, tau)
 
     # ------------------------------------------------------------------------------------------------------
     def _build_newton_model(self):
@@ -310,6 +315,9 @@ class Scene:
         p0, p1 = self._place(q, human_q, include_moving, valid)
         geo = self._geo if include_moving else self._geo_static
         if moving is None and include_moving and self.moving is not None and self.moving.num_rigid:
+            if w != self.num_worlds:
+                raise ValueError(f"q: {w} rows of poses, but the moving obstacles are in {self.num_worlds} worlds; "
+                                 "pass their capsules for each row or include_moving=False")
             moving = self.moving.rigid_capsules_now(s)
         if moving is None:
             m0 = self._buffer("no_moving0", (n, 1), wp.vec3)
@@ -335,6 +343,9 @@ class Scene:
             if human_q is not None:
                 human = _as_poses(human_q, self.num_human_joints, self.device, "human_q")
             elif include_moving:
+                if w != self.num_worlds:
+                    raise ValueError(f"q: {w} rows of poses, but the human stands in {self.num_worlds} worlds; pass "
+                                     "human_q for each row or include_moving=False")
                 human = self.moving.current_joint_poses(s)
             else:
                 human = self._buffer("human_rest", (w, s, self.num_human_joints), wp.float32)
@@ -389,11 +400,15 @@ class Scene:
     def sample_poses(self, worlds=None, count: int | None = None,
                      min_self: float = SAFETY_DISTANCE + POSE_MARGIN_SELF,
                      min_static: float = SAFETY_DISTANCE + POSE_MARGIN_OBSTACLES, candidates: int = 16,
-                     seed: int | None = None, max_attempts: int = 200) -> wp.array:
+                     seed: int | None = None, max_attempts: int = 200, min_moving: float | None = None) -> wp.array:
         """Random collision-free robot poses, one per row, on the device: (W, J) with rows outside `worlds` (a
         boolean or index array) left zero, or `count` rows. Margins as in the reference setup: safety distance +
-        0.04 m to self-collision, + 0.09 m to static obstacles (moving obstacles are not considered). Raises if a
-        row finds none."""
+        0.04 m to self-collision, + 0.09 m to static obstacles. With `min_moving` (one row per world only), also
+        that far from the moving obstacles where they are now (the human in its current pose); otherwise moving
+        obstacles are not considered. Raises if a row finds none."""
+        if min_moving is not None and count is not None:
+            raise ValueError("sample_poses: min_moving needs one row per world (the obstacles are per world)")
+        include_moving = min_moving is not None and self.moving is not None
         rows = self.num_worlds if count is None else int(count)
         # need[w]: how many candidates of row w to check (all of them, or none once it has its pose); also the
         # distances' valid_samples, so that rows which need no pose cost neither FK nor distances
@@ -407,8 +422,10 @@ class Scene:
         for attempt in range(max_attempts):
             wp.launch(_random_poses_kernel, dim=cand.shape, inputs=[base_seed, attempt, low, high], outputs=[cand],
                       device=self.device)
-            d = self.distances(cand, include_moving=False, valid_samples=need_wp)
-            wp.launch(_choose_poses_kernel, dim=rows, inputs=[cand, d.distance, need_wp, min_self, min_static],
+            d = self.distances(cand, include_moving=include_moving, valid_samples=need_wp)
+            wp.launch(_choose_poses_kernel, dim=rows,
+                      inputs=[cand, d.distance, need_wp, min_self, min_static,
+                              float(min_moving) if include_moving else -float(collision.FAR)],
                       outputs=[out], device=self.device)
             if not need_wp.numpy().any():
                 return out
@@ -445,11 +462,15 @@ def _as_poses(x, num: int, device, name: str) -> wp.array:
     return x
 
 
-def make(name: str, num_worlds: int = 1, device: str = "cpu", fidelity: str = "dynamic", seed: int = 0) -> Scene:
-    """One of the thesis' scenes (`scenes.names()`), replicated over `num_worlds` worlds on `device`."""
+def make(name: str, num_worlds: int = 1, device: str = "cpu", fidelity: str = "dynamic", seed: int = 0,
+         dt: float = 0.1) -> Scene:
+    """One of the thesis' scenes (`scenes.names()`), replicated over `num_worlds` worlds on `device`; `dt`: the
+    time between decisions, which the dynamic fidelity's tracker steps."""
     spec = scene_spec(name)
     if not (isinstance(num_worlds, (int, np.integer)) and num_worlds >= 1):
         raise ValueError(f"num_worlds must be a positive integer, got {num_worlds!r}")
     if fidelity not in FIDELITIES:
         raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
-    return Scene(spec, int(num_worlds), device, fidelity, int(seed))
+    if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+    return Scene(spec, int(num_worlds), device, fidelity, int(seed), float(dt))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Protocol, runtime_checkable
 
+import numpy as np
 import warp as wp
 
 
@@ -37,8 +38,8 @@ class ShieldResult:
 
 @runtime_checkable
 class Shield(Protocol):
-    """`reset` checks (and may refuse, with a ValueError naming the world) the start states of the given worlds;
-    `filter` decides one step. `name` is the registry name; `penalty` is None, or "soft"/"hard" for the
+    """`reset` checks (and may refuse, with a ValueError naming the world) the start states of the given worlds,
+    `accepts_start` says beforehand which it would accept; `filter` decides one step. `name` is the registry name; `penalty` is None, or "soft"/"hard" for the
     training-time reward-penalty baselines, which the environment applies to the reward."""
 
     name: str
@@ -47,4 +48,15 @@ class Shield(Protocol):
     def reset(self, q: wp.array, qd: wp.array | None = None, qdd: wp.array | None = None,
               worlds=None) -> None: ...
 
+    def accepts_start(self, q: wp.array, worlds=None) -> np.ndarray:
+        """(len(worlds),) bool: whether a start at rest in pose q (W, J) would pass `reset` (the environment
+        draws new start poses for the worlds it refuses)."""
+        ...
+
     def filter(self, state: tuple[wp.array, wp.array, wp.array], action: wp.array) -> ShieldResult: ...
+
+
+def accept_every_start(q, worlds=None) -> np.ndarray:
+    """`accepts_start` of a shield that checks nothing at reset (none, kinematic, the penalties)."""
+    n = q.shape[0] if worlds is None else len(np.atleast_1d(np.asarray(worlds)))
+    return np.ones(n, bool)

@@ -160,7 +160,10 @@ def _torque_excess_kernel(tau: wp.array3d(dtype=wp.float32), tau_max: wp.array(d
     r, s, j = wp.tid()
     if s >= wp.min(rest_step[r] + 1, steps) * checks:
         return
-    wp.atomic_max(excess, r, wp.abs(tau[r, s, j]) / tau_max[j] - 1.0)
+    e = wp.abs(tau[r, s, j]) / tau_max[j] - 1.0
+    if wp.isnan(e):
+        e = 1.0e3  # fail closed: a torque that is not a number exceeds every limit
+    wp.atomic_max(excess, r, e)
 
 
 @wp.kernel
@@ -230,9 +233,14 @@ class BrakingConfig(ShieldConfig):
                                 ("max_braking_time", self.max_braking_time, self.max_braking_time >= dt),
                                 ("torque_checks_per_step", self.torque_checks_per_step,
                                  int(self.torque_checks_per_step) == self.torque_checks_per_step
-                                 and self.torque_checks_per_step >= 0)):
+                                 and self.torque_checks_per_step >= 1)):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
-                raise ValueError(f"{name}: invalid value {value!r}")
+                raise ValueError(f"{name}: invalid value {value!r}" + (" (at least 1: the torque check samples "
+                                                                      "every step; turn it off with torque_check)"
+                                                                      if name == "torque_checks_per_step" else ""))
+        for name in ("torque_check", "check_moving"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: expected True or False, got {getattr(self, name)!r}")
 
 
 class BrakingShield:
@@ -285,6 +293,7 @@ class BrakingShield:
             self._dynamics = InverseDynamics(scene.model, device=self.device)
             self._tau_max = wp.array((scene.limits.torque_max * torque_scale).astype(np.float32),
                                      device=self.device)
+            self._refuse_unstandable_torque_limits()
         self.last: Rollouts | None = None
 
     # ------------------------------------------------------------------------------------------------------
@@ -344,9 +353,71 @@ class BrakingShield:
         return self.last
 
     # ------------------------------------------------------------------------------------------------------
+    REST_TORQUE_POSES = 64  # random poses over which the torques needed to stand still are looked at
+
+    def _rest_torque_ratio(self, q: np.ndarray) -> np.ndarray:
+        """Per pose (N, J) and joint: |tau| at rest (gravity and passive terms) / (torque_scale x tau_max)."""
+        q3 = wp.array(np.asarray(q, np.float32)[:, None, :], device=self.device)
+        zero = wp.zeros_like(q3)
+        tau = self._dynamics.torques(q3, zero, zero).numpy()[:, 0]
+        return np.abs(tau) / self._tau_max.numpy()
+
+    def _refuse_unstandable_torque_limits(self):
+        """A torque limit that no pose can stand still within makes every start infeasible: refuse it."""
+        rng = np.random.default_rng(0)
+        low, high = self.scene.position_range()
+        q = np.vstack([np.clip(0.0, low, high), rng.uniform(low, high, (self.REST_TORQUE_POSES, len(low)))])
+        need = self._rest_torque_ratio(q).max(axis=1)  # per pose: the joint that needs the most
+        best = int(np.argmin(need))
+        if need[best] > 1.0:
+            j = int(np.argmax(self._rest_torque_ratio(q[best:best + 1])[0]))
+            scale_needed = self.torque_scale * need[best]
+            raise ValueError(f"torque_scale {self.torque_scale}: {self.scene.name} cannot stand still within it in "
+                             f"any of {len(q)} poses (joint {self.scene.limits.names[j]} needs at least "
+                             f"{scale_needed:.3f} of its limit even in the most favourable pose); no start state "
+                             "would be feasible")
+
+    def accepts_start(self, q, worlds=None) -> np.ndarray:
+        """Per world in `worlds` (default all): whether a start at rest in pose q (W, J) passes every check of
+        `reset`: finite, within the joint limits, the safety distance to every checked pair (moving obstacles
+        where they are now, if checked) and, with the torque check, the torques needed to stand still."""
+        return self._start_problems(q, worlds)[0]
+
+    def _start_problems(self, q, worlds):
+        qn = q.numpy() if isinstance(q, wp.array) else np.asarray(q, np.float32)
+        rows = np.arange(qn.shape[0]) if worlds is None else np.asarray(worlds).reshape(-1)
+        if rows.dtype == bool:
+            rows = np.nonzero(rows)[0]
+        ok = np.ones(rows.size, bool)
+        why = [""] * rows.size
+        finite = np.isfinite(qn[rows]).all(axis=1)
+        for k in np.nonzero(~finite)[0]:
+            ok[k], why[k] = False, "its pose is not finite"
+        safe_q = np.where(np.isfinite(qn), qn, 0.0)
+        zero = np.zeros_like(safe_q)
+        feasible = np.asarray(self.kinematic.is_feasible(safe_q[rows], zero[rows], zero[rows]))
+        for k in np.nonzero(~feasible & ok)[0]:
+            ok[k], why[k] = False, "its pose is outside the joint limits"
+        include_moving = self.check_moving and self.scene.moving is not None and qn.shape[0] == self.scene.num_worlds
+        d = self.scene.distances(wp.array(qn.astype(np.float32), device=self.device),
+                                 include_moving=include_moving).distance.numpy()[rows, 0]
+        categories = 3 if include_moving else 2
+        close = d[:, :categories].min(axis=1) < self.safety_distance
+        for k in np.nonzero(close & ok)[0]:
+            ok[k] = False
+            why[k] = (f"it starts in collision or closer than the safety distance ({self.safety_distance} m): "
+                      + ", ".join(f"{c} {d[k, i]:.4f} m" for i, c in enumerate(("self", "static", "moving")[
+                          :categories])))
+        if self.torque_check:
+            ratio = self._rest_torque_ratio(safe_q[rows]).max(axis=1)
+            for k in np.nonzero((ratio > 1.0) & ok)[0]:
+                ok[k] = False
+                why[k] = f"standing still there needs {ratio[k]:.2f} x the checked torque limits"
+        return ok, why, rows
+
     def reset(self, q, qd=None, qdd=None, worlds=None):
-        """Check that the worlds' setpoints are at rest and collision-free with the safety distance (the initial
-        background check, section 4.4); raises ValueError naming the first world that is not."""
+        """Check that the worlds' setpoints are at rest and pass every check (the initial background check,
+        section 4.4; see `accepts_start`); raises ValueError naming the first world that does not."""
         qn = q.numpy() if isinstance(q, wp.array) else np.asarray(q)
         rows = np.arange(qn.shape[0]) if worlds is None else np.asarray(worlds).reshape(-1)
         if rows.dtype == bool:
@@ -354,18 +425,13 @@ class BrakingShield:
         for name, x in (("qd", qd), ("qdd", qdd)):
             if x is not None:
                 xn = x.numpy() if isinstance(x, wp.array) else np.asarray(x)
-                moving = np.abs(xn[rows]).max(axis=1) > 0.0
+                moving = ~np.all(xn[rows] == 0.0, axis=1)  # NaN is not rest either
                 if moving.any():
                     raise ValueError(f"reset: world {rows[np.argmax(moving)]} does not start at rest ({name} != 0)")
-        zero = np.zeros_like(qn)
-        self.kinematic.check_state(qn[rows], zero[rows], zero[rows], what="reset state")
-        d = self.scene.distances(wp.array(qn.astype(np.float32), device=self.device), include_moving=False)
-        dn = d.distance.numpy()[rows, 0, :2]
-        bad = np.nonzero(dn.min(axis=1) < self.safety_distance)[0]
-        if bad.size:
-            w = rows[bad[0]]
-            raise ValueError(f"reset: world {w} starts in collision or closer than the safety distance "
-                             f"({self.safety_distance} m): self {dn[bad[0], 0]:.4f} m, static {dn[bad[0], 1]:.4f} m")
+        ok, why, rows = self._start_problems(qn, rows)
+        if not ok.all():
+            k = int(np.argmin(ok))
+            raise ValueError(f"reset: world {rows[k]} cannot start: {why[k]}")
 
     def filter(self, state, action) -> ShieldResult:
         """The shield's decision for setpoints state = (q, qd, qdd) and actions (W, J).

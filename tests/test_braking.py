@@ -105,7 +105,7 @@ def test_bad_input_is_refused():
     q = np.zeros((2, 7), np.float32)
     q[1, 1] = 1.6
     q[1, 3] = 1.9  # arm folded into the table
-    with pytest.raises(ValueError, match="reset: world 1 starts in collision"):
+    with pytest.raises(ValueError, match="reset: world 1 cannot start: it starts in collision"):
         shield.reset(q)
     qd = np.zeros((2, 7), np.float32)
     qd[0, 0] = 0.3

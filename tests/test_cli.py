@@ -48,3 +48,23 @@ def test_render_and_record(tmp_path):
                                  "--seconds", "0.5"])
     assert result.exit_code == 0, result.output
     assert (tmp_path / "e.gif").read_bytes()[:3] == b"GIF"
+
+
+def test_default_suite_writes_a_new_folder_and_deletes_nothing(tmp_path, monkeypatch):
+    from benchmark.cli import run as run_module
+
+    calls = []
+    monkeypatch.setattr(run_module, "SUITE_DIR", tmp_path / "suite")
+    monkeypatch.setattr(run_module, "run_cmd", lambda **kw: calls.append(kw))
+    (tmp_path / "suite").mkdir()
+    mine = tmp_path / "suite" / "one_iiwa.csv"
+    mine.write_text("not written by the suite\n")
+    for _ in range(2):
+        result = runner.invoke(app, [])
+        assert result.exit_code == 0, result.output
+    first, second = (c["out"] for c in calls)
+    assert first != second and first.parent == second.parent == tmp_path / "suite"
+    assert re.fullmatch(r"\d{8}T\d{6}Z(-\d+)?", first.name) and calls[0]["resume"]
+    assert mine.read_text() == "not written by the suite\n"
+    assert "new folder results/suite/<UTC date and time>/ (nothing is deleted)" in " ".join(
+        runner.invoke(app, ["--help"]).output.split())

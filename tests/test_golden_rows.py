@@ -19,7 +19,7 @@ from benchmark import runner
 GOLDEN = Path(__file__).parent / "data" / "golden_rows.json"
 SEED = 5
 BASE = dict(episodes=6, worlds=3, episode_seconds=2.0)
-SKIP = ("real_time_ratio", "version", "commit", "date", "config_hash", "device")
+SKIP = ("real_time_ratio", "version", "commit", "date", "config_hash", "device", "benchmark_version")
 
 
 def row_of(config: dict) -> dict:

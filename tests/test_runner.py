@@ -74,7 +74,7 @@ def test_malformed_csv_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match=r"line 3: wrong number of fields"):
         runner.read_rows(good)
     result = CliRunner().invoke(app, ["leaderboard", "--out", str(tmp_path / "ok")])
-    assert result.exit_code != 0 and "wrong number of fields" in result.output
+    assert result.exit_code == 2 and "wrong number of fields" in result.output
 
 
 def test_cli_run_and_unknown_names(tmp_path):
@@ -86,6 +86,6 @@ def test_cli_run_and_unknown_names(tmp_path):
         assert len(list(csv.DictReader(f))) == 1
     assert "Leaderboard" in result.output
     result = CliRunner().invoke(app, ["run", "--shield", "teleport"])
-    assert result.exit_code != 0 and "unknown shield 'teleport'" in result.output
+    assert result.exit_code == 2 and "unknown shield 'teleport'" in result.output
     result = CliRunner().invoke(app, ["run", "--scene", "moon"])
-    assert result.exit_code != 0 and "unknown scene 'moon'" in result.output
+    assert result.exit_code == 2 and "unknown scene 'moon'" in result.output

@@ -7,7 +7,10 @@ import typer
 from benchmark.cli import perf, run, scenes, stats
 
 app = typer.Typer(add_completion=False, no_args_is_help=False, invoke_without_command=True,
-                  help="Benchmark suite for robot safety shields (Newton + Warp).")
+                  help="Benchmark suite for robot safety shields (Newton + Warp). Without a command: the default "
+                       "suite on the CPU (4 static scenes x shields none, kinematic, qp, braking x policies "
+                       "random, scripted_reach; 32 episodes of 8 s per row), written to a new folder "
+                       "results/suite/<UTC date and time>/ (nothing is deleted), then its leaderboard.")
 app.add_typer(perf.perf_app, name="perf")
 run.register(app)
 scenes.register(app)

@@ -36,12 +36,14 @@ from benchmark.envs.config import EnvConfig
 from benchmark.envs.episodes import Episode, Episodes
 from benchmark.envs.state import EnvState
 from scenes.arrays import as_warp
-from scenes.scene import Scene, make as make_scene
+from scenes.scene import POSE_MARGIN_MOVING, SAFETY_DISTANCE, Scene, make as make_scene
 from shields.base import ShieldResult
 from shields.kinematic import KinematicShield  # the mapping every environment applies (contribution A)
 
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
 wp.set_module_options({"enable_backward": False})
+
+START_ATTEMPTS = 50  # fresh start poses drawn for a world whose start the shield refuses, before giving up
 
 
 class BatchedEnv:
@@ -51,10 +53,12 @@ class BatchedEnv:
         self.config = config
         if scene is None:
             scene = make_scene(config.scene, num_worlds=config.num_worlds, device=config.device,
-                               fidelity=config.fidelity, seed=config.seed)
-        elif (scene.name, scene.num_worlds, scene.fidelity) != (config.scene, config.num_worlds, config.fidelity):
-            raise ValueError(f"scene {scene.name} ({scene.num_worlds} worlds, {scene.fidelity}) does not match the "
-                             f"config ({config.scene}, {config.num_worlds} worlds, {config.fidelity})")
+                               fidelity=config.fidelity, seed=config.seed, dt=config.dt)
+        elif (scene.name, scene.num_worlds, scene.fidelity, scene.dt) != (config.scene, config.num_worlds,
+                                                                          config.fidelity, config.dt):
+            raise ValueError(f"scene {scene.name} ({scene.num_worlds} worlds, {scene.fidelity}, dt {scene.dt}) does "
+                             f"not match the config ({config.scene}, {config.num_worlds} worlds, {config.fidelity}, "
+                             f"dt {config.dt})")
         if shield is None:
             shield = registry.make_shield(config.shield, scene, dt=config.dt, config=config.shield_config)
         self.scene, self.shield = scene, shield
@@ -177,7 +181,9 @@ class BatchedEnv:
         if scene.fidelity == "dynamic":
             sub = scene.SUBSTEPS  # the tracker's sub-steps; n divides it (EnvConfig)
             qs, qds, qdds = self.kinematic.interpolate(s.q, s.qd, s.qdd, decision.qdd_next, sub)
-            actual_q, _, torque = scene.track(qs, qds, qdds)
+            tracked = scene.track(qs, qds, qdds)
+            # the torque the drives asked for: a clamped torque can never exceed the limit it was clamped to
+            actual_q, torque, applied = tracked.q, tracked.requested, tracked.torque
             judged = actual_q
             if n != sub:
                 judged = wp.empty((W, n, self.num_actions), dtype=wp.float32, device=self.device)
@@ -187,8 +193,9 @@ class BatchedEnv:
             qs, qds, qdds = self.kinematic.interpolate(s.q, s.qd, s.qdd, decision.qdd_next, n)
             judged = qs
             torque = scene.inverse_dynamics.torques(qs, qds, qdds) if self.measure_torque else None
+            applied = torque  # no drives: nothing saturates
         if not self.measure_torque:
-            torque = wp.zeros((W, 0, self.num_actions), dtype=wp.float32, device=self.device)
+            torque = applied = wp.zeros((W, 0, self.num_actions), dtype=wp.float32, device=self.device)
         s.q, s.qd, s.qdd = self.kinematic.step(s.q, s.qd, s.qdd, decision.qdd_next)
         human_q = None
         if scene.moving is not None:
@@ -196,7 +203,7 @@ class BatchedEnv:
                 scene.moving.step(self.dt)
             else:
                 human_q = self.human.step(self.dt, action=self.human_action, samples=n)
-        return {"judged_q": judged, "human_q": human_q, "torque": torque, "samples": n}
+        return {"judged_q": judged, "human_q": human_q, "torque": torque, "applied": applied, "samples": n}
 
     def _judged_obstacles(self, samples: int) -> tuple | None:
         """The rigid moving obstacles at the judge's sample times of the step just simulated (their clock is
@@ -215,10 +222,10 @@ class BatchedEnv:
         terminated = wp.empty(W, dtype=wp.int32, device=self.device)
         truncated = wp.empty(W, dtype=wp.int32, device=self.device)
         wp.launch(kernels.step_stats_kernel, dim=W,
-                  inputs=[dist, int(self.task == "reach"), decision.adjusted, sim["torque"], self._tau_max, s.q, s.qd,
-                          self._p_lo, self._p_hi, self._v_max, self.max_episode_steps],
-                  outputs=[s.steps, s.closest, s.adjusted_count, s.collided, s.torque_bad, s.kin_bad, terminated,
-                           truncated], device=self.device)
+                  inputs=[dist, int(self.task == "reach"), decision.adjusted, sim["torque"], sim["applied"],
+                          self._tau_max, s.q, s.qd, self._p_lo, self._p_hi, self._v_max, self.max_episode_steps],
+                  outputs=[s.steps, s.closest, s.adjusted_count, s.collided, s.torque_bad, s.saturated, s.kin_bad,
+                           terminated, truncated], device=self.device)
         return terminated, truncated, dist
 
     def _get_rewards(self, sim: dict, terminated: wp.array):
@@ -261,25 +268,36 @@ class BatchedEnv:
 
     # ------------------------------------------------------------------------------------------------------
     def _reset_idx(self, worlds: np.ndarray):
-        """Start a new episode in the given worlds: a random collision-free pose at rest (checked by the shield),
-        the actual robots there, the moving obstacles and the human reset, fresh targets and counters."""
+        """Start a new episode in the given worlds: the moving obstacles and the human reset first, then a random
+        pose at rest that every check of the run accepts (the sampling margins to self, static and moving
+        obstacles, and the shield's own start check, e.g. the torque to stand still), the actual robots there,
+        fresh targets and counters."""
         worlds = np.asarray(worlds, np.int64)
         if worlds.size == 0:
             return
         scene, s = self.scene, self.state
-        mask = np.zeros(self.num_worlds, bool)
-        mask[worlds] = True
-        start = scene.sample_poses(worlds=worlds, seed=int(self.rng.integers(2**31)))
-        reset = wp.array(mask.astype(np.int32), device=self.device)
-        wp.launch(kernels.reset_worlds_kernel, dim=self.num_worlds, inputs=[reset, start],
-                  outputs=[s.q, s.qd, s.qdd, s.steps, s.adjusted_count, s.torque_bad, s.kin_bad, s.closest, s.collided,
-                           s.term_sums], device=self.device)
-        self.shield.reset(s.q, s.qd, s.qdd, worlds=worlds)
-        scene.reset_robots(s.q, worlds=worlds)
         if scene.moving is not None:
             scene.moving.reset(worlds)
         if self.human is not None:
             self.human.reset(worlds)
+        min_moving = None if scene.moving is None else SAFETY_DISTANCE + POSE_MARGIN_MOVING
+        pending = worlds
+        for _ in range(START_ATTEMPTS):
+            mask = np.zeros(self.num_worlds, bool)
+            mask[pending] = True
+            start = scene.sample_poses(worlds=pending, seed=int(self.rng.integers(2**31)), min_moving=min_moving)
+            reset = wp.array(mask.astype(np.int32), device=self.device)
+            wp.launch(kernels.reset_worlds_kernel, dim=self.num_worlds, inputs=[reset, start],
+                      outputs=[s.q, s.qd, s.qdd, s.steps, s.adjusted_count, s.torque_bad, s.saturated, s.kin_bad,
+                               s.closest, s.collided, s.term_sums], device=self.device)
+            pending = pending[~self.shield.accepts_start(s.q, pending)]
+            if pending.size == 0:
+                break
+        else:
+            raise RuntimeError(f"{scene.name}: the {self.shield.name} shield refused {START_ATTEMPTS} random start "
+                               f"poses of world {int(pending[0])}")
+        self.shield.reset(s.q, s.qd, s.qdd, worlds=worlds)  # checks once more, and raises naming a refused world
+        scene.reset_robots(s.q, worlds=worlds)
         s.reached_count[worlds] = 0
         s.reward_sum[worlds] = 0.0
         s.compute_seconds[worlds] = 0.0
@@ -336,9 +354,9 @@ class BatchedEnv:
         """The metrics of the episodes that end in `worlds` (one read of each per-world counter). An episode is
         terminated by its first collision, so a terminated one collided at its last step."""
         s = self.state
-        counters = (s.closest, s.adjusted_count, s.collided, s.torque_bad, s.kin_bad, s.term_sums)
+        counters = (s.closest, s.adjusted_count, s.collided, s.torque_bad, s.saturated, s.kin_bad, s.term_sums)
         # no host transfer in the (usual) steps where no episode ends
-        closest, adjusted, collided, torque_bad, kin_bad, term_sums = (
+        closest, adjusted, collided, torque_bad, saturated, kin_bad, term_sums = (
             x.numpy()[worlds] if worlds.size else np.zeros((0,) + tuple(x.shape[1:])) for x in counters)
         n = steps[worlds].astype(np.float64) if worlds.size else np.zeros(0)
         seconds = n * self.dt
@@ -348,6 +366,8 @@ class BatchedEnv:
             closest_distance=closest.min(axis=1).astype(np.float64),
             closest_per_category=closest.astype(np.float64), adjustment_rate=adjusted / np.maximum(n, 1),
             collided=collided.astype(bool), torque_violation=torque_bad.astype(bool),
+            torque_saturation_rate=saturated / np.maximum(n, 1) if self.scene.fidelity == "dynamic"
+            and self.measure_torque else np.full(worlds.size, np.nan),
             time_until_collision=np.where(terminated[worlds] == 1, seconds, np.nan),
             kinematic_violation_rate=kin_bad / np.maximum(n, 1),
             real_time_ratio=s.compute_seconds[worlds] / seconds,

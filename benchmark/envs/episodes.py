@@ -23,7 +23,8 @@ class Episode:
     closest_per_category: dict  # category -> m (1000 m where the scene has no pair of that category)
     adjustment_rate: float
     collision: dict  # category -> bool
-    torque_violation: bool
+    torque_violation: bool  # a drive asked for more than tau_max (dynamic) or the setpoints need more (kinematic)
+    torque_saturation_rate: float | None  # share of steps in which a drive saturated (None: kinematic fidelity)
     time_until_collision: float | None  # s
     kinematic_violation_rate: float
     real_time_ratio: float  # computation time / trajectory time, per world
@@ -47,6 +48,7 @@ class Episodes:
     adjustment_rate: np.ndarray
     collided: np.ndarray  # (n, 3) bool, COLLISION_CATEGORIES
     torque_violation: np.ndarray  # bool
+    torque_saturation_rate: np.ndarray  # NaN where not measured
     time_until_collision: np.ndarray  # s, NaN where none
     kinematic_violation_rate: np.ndarray
     real_time_ratio: np.ndarray
@@ -76,6 +78,8 @@ class Episodes:
             adjustment_rate=float(self.adjustment_rate[i]),
             collision={c: bool(v) for c, v in zip(COLLISION_CATEGORIES, self.collided[i])},
             torque_violation=bool(self.torque_violation[i]),
+            torque_saturation_rate=None if np.isnan(self.torque_saturation_rate[i])
+            else float(self.torque_saturation_rate[i]),
             time_until_collision=None if np.isnan(t) else float(t),
             kinematic_violation_rate=float(self.kinematic_violation_rate[i]),
             real_time_ratio=float(self.real_time_ratio[i]),

@@ -43,7 +43,8 @@ def reset_worlds_kernel(reset: wp.array(dtype=wp.int32), start: wp.array2d(dtype
                         q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
                         qdd: wp.array2d(dtype=wp.float32), steps: wp.array(dtype=wp.int32),
                         adjusted: wp.array(dtype=wp.int32), torque_bad: wp.array(dtype=wp.int32),
-                        kin_bad: wp.array(dtype=wp.int32), closest: wp.array2d(dtype=wp.float32),
+                        saturated: wp.array(dtype=wp.int32), kin_bad: wp.array(dtype=wp.int32),
+                        closest: wp.array2d(dtype=wp.float32),
                         collided: wp.array2d(dtype=wp.int32), term_sums: wp.array2d(dtype=wp.float32)):
     """Worlds with reset[w] != 0 start a new episode at rest in pose start[w], with cleared counters."""
     w = wp.tid()
@@ -56,6 +57,7 @@ def reset_worlds_kernel(reset: wp.array(dtype=wp.int32), start: wp.array2d(dtype
     steps[w] = 0
     adjusted[w] = 0
     torque_bad[w] = 0
+    saturated[w] = 0
     kin_bad[w] = 0
     for c in range(collided.shape[1]):
         collided[w, c] = 0
@@ -67,12 +69,14 @@ def reset_worlds_kernel(reset: wp.array(dtype=wp.int32), start: wp.array2d(dtype
 @wp.kernel
 def step_stats_kernel(dist: wp.array3d(dtype=wp.float32), check_collisions: int,
                       adjusted: wp.array(dtype=wp.int32), torque: wp.array3d(dtype=wp.float32),
-                      tau_max: wp.array(dtype=wp.float32), q: wp.array2d(dtype=wp.float32),
+                      applied: wp.array3d(dtype=wp.float32), tau_max: wp.array(dtype=wp.float32),
+                      q: wp.array2d(dtype=wp.float32),
                       qd: wp.array2d(dtype=wp.float32), p_lo: wp.array(dtype=wp.float32),
                       p_hi: wp.array(dtype=wp.float32), v_max: wp.array(dtype=wp.float32),
                       max_steps: int, steps: wp.array(dtype=wp.int32), closest: wp.array2d(dtype=wp.float32),
                       adjusted_count: wp.array(dtype=wp.int32), collided: wp.array2d(dtype=wp.int32),
-                      torque_bad: wp.array(dtype=wp.int32), kin_bad: wp.array(dtype=wp.int32),
+                      torque_bad: wp.array(dtype=wp.int32), saturated: wp.array(dtype=wp.int32),
+                      kin_bad: wp.array(dtype=wp.int32),
                       terminated: wp.array(dtype=wp.int32), truncated: wp.array(dtype=wp.int32)):
     w = wp.tid()
     steps[w] = steps[w] + 1
@@ -88,10 +92,17 @@ def step_stats_kernel(dist: wp.array3d(dtype=wp.float32), check_collisions: int,
                 collided[w, c] = 1
                 hit = 1
     adjusted_count[w] = adjusted_count[w] + adjusted[w]
+    # torque: what the drives asked for (dynamic fidelity) or the setpoints' inverse dynamics (kinematic); a
+    # torque that is not a number counts as a violation; a drive saturated where it applied less than it asked
+    sat = int(0)
     for s in range(torque.shape[1]):
         for j in range(torque.shape[2]):
-            if wp.abs(torque[w, s, j]) > tau_max[j]:
+            t = torque[w, s, j]
+            if wp.abs(t) > tau_max[j] or wp.isnan(t):
                 torque_bad[w] = 1
+            if wp.abs(t - applied[w, s, j]) > 1.0e-6 * tau_max[j] or wp.isnan(t):
+                sat = 1
+    saturated[w] = saturated[w] + sat
     bad = int(0)
     for j in range(q.shape[1]):
         if q[w, j] > p_hi[j] or q[w, j] < p_lo[j] or wp.abs(qd[w, j]) > v_max[j]:

@@ -31,6 +31,7 @@ class EnvState:
     adjusted_count: wp.array
     collided: wp.array
     torque_bad: wp.array
+    saturated: wp.array  # (W,) decision steps in which a drive saturated (dynamic fidelity)
     kin_bad: wp.array
     term_sums: wp.array
     # host bookkeeping
@@ -50,7 +51,7 @@ class EnvState:
                    target=zeros((worlds, k), wp.vec3), target_arm=zeros((worlds, k), wp.int32),
                    d_prev=zeros((worlds, k)), d_init=zeros((worlds, k)), nearest=zeros((worlds, k), wp.vec3),
                    steps=zeros(worlds, wp.int32), closest=zeros((worlds, 3)), adjusted_count=zeros(worlds, wp.int32),
-                   collided=zeros((worlds, 3), wp.int32), torque_bad=zeros(worlds, wp.int32),
+                   collided=zeros((worlds, 3), wp.int32), torque_bad=zeros(worlds, wp.int32), saturated=zeros(worlds, wp.int32),
                    kin_bad=zeros(worlds, wp.int32), term_sums=zeros((worlds, terms)),
                    goal_q=np.zeros((worlds, k, joints), np.float32), next_arm=np.zeros(worlds, np.int64),
                    reached_count=np.zeros((worlds, arms), np.int64), reward_sum=np.zeros(worlds),

@@ -103,6 +103,7 @@ def _drive_kernel(
     # outputs
     joint_f: wp.array(dtype=wp.float32),
     torque: wp.array3d(dtype=wp.float32),
+    requested: wp.array3d(dtype=wp.float32),
 ):
     w, j = wp.tid()
     i = dof_offset + w * q_start.shape[2] + j
@@ -110,6 +111,7 @@ def _drive_kernel(
     # velocity of the sub-step, which on the setpoint trajectory is V_a + h A.
     t = (feedforward[w, k, j] + viscous_damping[j] * h * a_start[w, k, j]
          + kp[j] * (q_start[w, k, j] - joint_q[i]) + kd[j] * (v_start[w, k, j] - joint_qd[i]))
+    requested[w, k, j] = t  # what the drive asks for; beyond the effort limit the drive saturates
     t = wp.clamp(t, -effort_limit[j], effort_limit[j])
     joint_f[i] = t
     torque[w, k, j] = t
@@ -182,11 +184,13 @@ def _copy_bodies_kernel(src_q: wp.array(dtype=wp.transform), src_qd: wp.array(dt
 @dataclasses.dataclass
 class TrackingStep:
     """One decision step of tracking, each of shape (W, n, J): positions and velocities at the end of each
-    sub-step (t_k, k = 1..n) and the torques applied during it (clamped to the effort limits)."""
+    sub-step (t_k, k = 1..n), the torques applied during it (clamped to the effort limits) and the torques the
+    drive asked for before clamping (|requested| > effort limit: the drive saturated)."""
 
     q: object
     qd: object
     torque: object
+    requested: object
 
 
 class SetpointTracker:
@@ -260,7 +264,7 @@ class SetpointTracker:
         buf3 = lambda: wp.zeros((W, n, J), dtype=wp.float32, device=dev)  # noqa: E731
         self._setpoints = [buf3() for _ in range(3)]  # q, qd, qdd at t_1..t_n, copied in by step()
         self._q_start, self._v_start, self._a_start, self._feedforward = (buf3() for _ in range(4))
-        self._q_out, self._qd_out, self._torque = buf3(), buf3(), buf3()
+        self._q_out, self._qd_out, self._torque, self._requested = buf3(), buf3(), buf3(), buf3()
         # The setpoint at the end of the last decision step (q, qd, qdd) and the jerk of its last sub-step.
         self._history = [wp.zeros((W, J), dtype=wp.float32, device=dev) for _ in range(4)]
         joint_damping = np.zeros(J)
@@ -353,7 +357,8 @@ class SetpointTracker:
                     self._decision_step()
                 self._graph = capture.graph
         kind = ArrayKind(kind.library, 0)
-        return TrackingStep(*(hand_back(a, kind, copy=True) for a in (self._q_out, self._qd_out, self._torque)))
+        return TrackingStep(*(hand_back(a, kind, copy=True)
+                              for a in (self._q_out, self._qd_out, self._torque, self._requested)))
 
     def _decision_step(self):
         W, n, J = self.num_worlds, self.substeps, self.num_joints
@@ -367,7 +372,7 @@ class SetpointTracker:
             wp.launch(_drive_kernel, dim=(W, J),
                       inputs=[k, h, self._q_start, self._v_start, self._a_start, self._feedforward, *self._gains,
                               state_in.joint_q, state_in.joint_qd, offset],
-                      outputs=[self.control.joint_f, self._torque], device=dev)
+                      outputs=[self.control.joint_f, self._torque, self._requested], device=dev)
             self.solver.step(state_in, state_out, self.control, None, h)
             wp.launch(_record_kernel, dim=(W, J), inputs=[k, state_out.joint_q, state_out.joint_qd, offset],
                       outputs=[self._q_out, self._qd_out], device=dev)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from shields.base import ShieldConfig, ShieldResult
+from shields.base import ShieldConfig, ShieldResult, accept_every_start
 from shields.kinematic.shield import KinematicShield
 
 
@@ -21,6 +21,9 @@ class KinematicOnly:
 
     def reset(self, q, qd=None, qdd=None, worlds=None):
         pass
+
+    def accepts_start(self, q, worlds=None) -> np.ndarray:
+        return accept_every_start(q, worlds)
 
     def filter(self, state, action) -> ShieldResult:
         q, qd, qdd = state
