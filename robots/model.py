@@ -16,6 +16,12 @@ from robots.spec import JointLimits
 Vec3 = tuple[float, float, float]
 
 
+# Capsules of links of one robot fewer than this many movable joints apart along the chain are built to touch (a
+# wrist's capsules overlap at some joint angles although the real links cannot collide): such pairs are never
+# checked (scenes/collision.py), so a capsule fit must keep them apart by itself (robots/armar6/fit_capsules.py).
+MIN_JOINTS_APART = 3
+
+
 @dataclasses.dataclass(frozen=True)
 class Capsule:
     """A capsule fixed to `link`: all points within `radius` of the segment p0-p1 (link frame, metres)."""

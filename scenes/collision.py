@@ -20,6 +20,7 @@ import dataclasses
 import numpy as np
 import warp as wp
 
+from robots.model import MIN_JOINTS_APART
 from scenes import distance
 from scenes.catalog import Box, Floor, box_rotation
 from scenes.kinematics import JointType, KinematicTree, TreeArrays, link_transform, tree_arrays
@@ -265,7 +266,6 @@ def pair_distance_matrix_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec
             - geo.capsule_radius[i]
 
 
-MIN_JOINTS_APART = 3  # links of one robot closer than this many movable joints along the chain are not checked
 
 
 def joints_apart(tree: KinematicTree, a: int, b: int) -> float:
