@@ -48,15 +48,19 @@ def wilson(successes: float, n: float, z: float = Z95) -> tuple[float, float]:
     return low, high
 
 
-def t_interval(values) -> tuple[float, float] | None:
-    """The Student t interval of the mean of `values` (None with fewer than two)."""
+NON_NEGATIVE = ("targets_per_second", "time_until_collision", "real_time_ratio")  # intervals clipped at 0
+
+
+def t_interval(values, lower: float = -math.inf) -> tuple[float, float] | None:
+    """The Student t interval of the mean of `values` (None with fewer than two), clipped below at `lower` (a
+    metric that cannot be negative gets no negative bound)."""
     from scipy import stats
 
     values = np.asarray(values, float)
     if values.size < 2:
         return None
     half = float(stats.t.ppf(0.975, values.size - 1) * values.std(ddof=1) / np.sqrt(values.size))
-    return float(values.mean()) - half, float(values.mean()) + half
+    return max(float(values.mean()) - half, lower), float(values.mean()) + half
 
 
 def _metric(entry: dict, group: list[dict], m: str) -> None:
@@ -74,7 +78,7 @@ def _metric(entry: dict, group: list[dict], m: str) -> None:
                                                                       " (per-episode rates)")
         return
     values = [r[m] for r in rows]
-    entry[m], entry[m + "_ci"] = float(np.mean(values)), t_interval(values)
+    entry[m], entry[m + "_ci"] = float(np.mean(values)), t_interval(values, 0.0 if m in NON_NEGATIVE else -math.inf)
     entry[m + "_interval"] = f"t 95 % over {len(values)} seeds" if len(values) > 1 else "n/a (1 seed)"
 
 

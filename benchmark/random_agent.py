@@ -16,10 +16,12 @@ import numpy as np
 import warp as wp
 
 import scenes
+from benchmark.envs.config import EnvConfig
+from scenes.scene import POSE_MARGIN_MOVING, SAFETY_DISTANCE
 from shields.braking import BrakingShield
 from shields.kinematic import KinematicShield
 
-FINE_SAMPLES = 20
+FINE_SAMPLES = EnvConfig.judge_samples  # the environments' judge: 24 per 0.1 s step, the thesis' 240 Hz
 
 
 @dataclasses.dataclass
@@ -70,14 +72,14 @@ def run(scene_name: str, shield: str = "braking", episodes: int = 16, worlds: in
     wall = 0.0
     for r in range(rounds):
         rows = slice(r * worlds, (r + 1) * worlds)
-        q = scene.sample_poses(seed=seed * 7919 + r)
-        qd, qdd = wp.zeros_like(q), wp.zeros_like(q)
-        if braking is not None:
-            braking.reset(q, qd, qdd)
         if scene.moving is not None:
             scene.moving.reset()
         if human is not None:
             human.reset()
+        q = _start_poses(scene, braking, seed * 7919 + r)
+        qd, qdd = wp.zeros_like(q), wp.zeros_like(q)
+        if braking is not None:
+            braking.reset(q, qd, qdd)
         alive = np.ones(worlds, bool)
         for k in range(steps):
             action = wp.array(rng.uniform(-1.0, 1.0, (worlds, scene.num_joints)).astype(np.float32), device=device)
@@ -115,3 +117,22 @@ def run(scene_name: str, shield: str = "braking", episodes: int = 16, worlds: in
                  float(any_hit.mean()), float(closest[:n].min()), float(closest[:n].mean()),
                  float(adjusted_count[:n].sum() / decisions[:n].sum()),
                  None if dynamics is None else float(torque_bad[:n].mean()), wall / (rounds * steps))
+
+
+def _start_poses(scene, braking, seed: int, attempts: int = 50) -> wp.array:
+    """Collision-free start poses (margins to the moving obstacles too) that the braking shield, if any, accepts
+    (e.g. the torque to stand still within a reduced torque limit); refused worlds draw again."""
+    min_moving = None if scene.moving is None else SAFETY_DISTANCE + POSE_MARGIN_MOVING
+    q = scene.sample_poses(seed=seed, min_moving=min_moving).numpy()
+    pending = np.arange(scene.num_worlds)
+    for attempt in range(attempts):
+        if braking is not None:
+            pending = pending[~braking.accepts_start(q, pending)]
+        else:
+            pending = pending[:0]
+        if pending.size == 0:
+            return wp.array(q, device=scene.device)
+        fresh = scene.sample_poses(worlds=pending, seed=seed + 104729 * (attempt + 1), min_moving=min_moving).numpy()
+        q[pending] = fresh[pending]
+    raise RuntimeError(f"{scene.name}: the braking shield refused {attempts} start poses of world {int(pending[0])}")
+
