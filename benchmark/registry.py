@@ -38,7 +38,7 @@ SHIELDS: dict[str, ShieldEntry] = {
     "penalty_hard": ShieldEntry(HardPenalty, ShieldConfig()),
 }
 
-POLICIES = ("random", "scripted_reach")  # benchmark.agents.make_policy
+POLICIES = ("random", "scripted_reach", "bang_bang")  # benchmark.agents.make_policy
 TASKS = ("reach", "velocity")  # benchmark.envs.tasks
 TARGET_MODES = ("single", "alternating", "simultaneous")
 PENALTIES = (None, "soft", "hard")

@@ -48,11 +48,14 @@ class Reason(enum.IntEnum):
     MOVING = 3  # a moving obstacle
     TORQUE = 4  # the inverse-dynamics torque exceeded torque_scale x tau_max
     TIMEOUT = 5  # not at rest within max_braking_time
+    UNCERTIFIED = 6  # certified check: an interval's distance bound stayed below the safety distance at the
+    # deepest subdivision (shields/certified.py)
 
 
 REASONS = tuple(r.name.lower() for r in Reason)
 # the codes as plain ints for the kernels
-REASON_SAFE, REASON_SELF, REASON_STATIC, REASON_MOVING, REASON_TORQUE, REASON_TIMEOUT = (int(r) for r in Reason)
+REASON_SAFE, REASON_SELF, REASON_STATIC, REASON_MOVING, REASON_TORQUE, REASON_TIMEOUT, REASON_UNCERTIFIED = (
+    int(r) for r in Reason)
 REST_VELOCITY = 0.01  # the reference code's standstill: |v| < 0.01 and |a| < 0.01 for all joints
 REST_ACCELERATION = 0.01
 
@@ -112,6 +115,32 @@ def _rollout_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.flo
     if rested < 0:
         rested = steps  # still moving at the end: a time-out
     wp.atomic_max(rest_step, r, rested)
+
+
+@wp.kernel
+def _coefficients_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
+                         qdd: wp.array2d(dtype=wp.float32), candidate: wp.array2d(dtype=wp.float32),
+                         candidates: int, full: wp.array(dtype=K.Joint), brake: wp.array(dtype=K.Joint), clip: int,
+                         steps: int, coef: wp.array3d(dtype=wp.vec4)):
+    """The rollouts of `_rollout_kernel` as polynomials: coef[r, k, j] = (p, v, a, jerk) at the start of step k,
+    so that q_j(t) = position_at(p, v, a, jerk, t) on t in [0, dt] (the same float32 operations, hence the same
+    numbers as the samples). Used by the certified check (shields/certified.py)."""
+    r, j = wp.tid()
+    w = r / candidates
+    p = q[w, j]
+    v = qd[w, j]
+    a = qdd[w, j]
+    dt = full[j].dt
+    for k in range(steps):
+        a1 = candidate[r, j]
+        if k > 0:
+            a1 = brake_step(p, v, a, brake[j], full[j], clip)
+        jerk = (a1 - a) / dt
+        coef[r, k, j] = wp.vec4(p, v, a, jerk)
+        p_next = K.step_position(p, v, a, a1, dt)
+        v = K.step_velocity(v, a, a1, dt)
+        p = p_next
+        a = a1
 
 
 @wp.kernel
@@ -206,6 +235,12 @@ class Rollouts:
     q: wp.array
     qd: wp.array
     qdd: wp.array
+    # certified check only (None otherwise): per rollout the certified lower bound on the checked self/static
+    # distances over the whole rollout (m; NaN where not certified), the rollout polynomials (R, steps, J) vec4
+    # (p, v, a, jerk) and the intervals evaluated per subdivision level
+    certified_bound: wp.array | None = None
+    coefficients: wp.array | None = None
+    certified_items: list | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -221,6 +256,11 @@ class BrakingConfig(ShieldConfig):
     max_braking_time: float = 2.0  # s; a longer braking trajectory is unsafe (reference code)
     check_moving: bool = True  # include moving obstacles (their forecast) in the rollout's checks
     torque_checks_per_step: int = 10  # torque samples per step: torques are smooth but peak between samples
+    # certified check (shields/certified.py): a conservative lower bound on every checked self/static pair's
+    # distance over each whole interval between samples, refined by halving up to certify_depth levels; an
+    # interval still uncertified there makes the rollout unsafe (Reason.UNCERTIFIED). Moving obstacles stay sampled.
+    certified: bool = False
+    certify_depth: int = 6
 
     def validate(self, dt: float) -> None:
         for name, value, ok in (("safety_distance", self.safety_distance, self.safety_distance >= 0),
@@ -233,12 +273,14 @@ class BrakingConfig(ShieldConfig):
                                 ("max_braking_time", self.max_braking_time, self.max_braking_time >= dt),
                                 ("torque_checks_per_step", self.torque_checks_per_step,
                                  int(self.torque_checks_per_step) == self.torque_checks_per_step
-                                 and self.torque_checks_per_step >= 1)):
+                                 and self.torque_checks_per_step >= 1),
+                                ("certify_depth", self.certify_depth, int(self.certify_depth) == self.certify_depth
+                                 and 0 <= self.certify_depth <= 16)):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
                 raise ValueError(f"{name}: invalid value {value!r}" + (" (at least 1: the torque check samples "
                                                                       "every step; turn it off with torque_check)"
                                                                       if name == "torque_checks_per_step" else ""))
-        for name in ("torque_check", "check_moving"):
+        for name in ("torque_check", "check_moving", "certified"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: expected True or False, got {getattr(self, name)!r}")
 
@@ -265,6 +307,8 @@ class BrakingShield:
         brake_acceleration_scale, brake_jerk_scale = config.brake_acceleration_scale, config.brake_jerk_scale
         max_braking_time, check_moving = config.max_braking_time, config.check_moving
         torque_checks_per_step = config.torque_checks_per_step
+        self.certified = bool(config.certified)
+        self.certify_depth = int(config.certify_depth)
         self.scene = scene
         self.device = scene.device
         self.dt = float(dt)
@@ -350,7 +394,38 @@ class BrakingShield:
                           int(self.check_moving), self.dt], outputs=[safe, reason, min_d, braking],
                   device=self.device)
         self.last = Rollouts(safe, reason, min_d, braking, out_q, out_qd, out_qdd)
+        if self.certified:
+            self._certify(self.last, q, qd, qdd, cand2, c, rest)
         return self.last
+
+    def coefficients(self, q, qd, qdd, candidates: wp.array, num_candidates: int = 1) -> wp.array:
+        """The rollouts' polynomials (rollouts, steps, J) vec4 (p, v, a, jerk) per step (`_coefficients_kernel`);
+        candidates (rollouts, J) with rollout r = world * num_candidates + c."""
+        rollouts, j = candidates.shape
+        coef = wp.empty((rollouts, self.steps, j), dtype=wp.vec4, device=self.device)
+        wp.launch(_coefficients_kernel, dim=(rollouts, j),
+                  inputs=[q, qd, qdd, candidates, num_candidates, self._full, self._brake, self._clip, self.steps],
+                  outputs=[coef], device=self.device)
+        return coef
+
+    def _certify(self, roll: Rollouts, q, qd, qdd, cand2, c: int, rest: wp.array):
+        """The certified check (shields/certified.py) of the rollouts the sampled check passed, over the same
+        horizon (up to and including the step that comes to rest); a rollout that fails it becomes unsafe."""
+        from shields import certified
+
+        coef = self.coefficients(q, qd, qdd, cand2, c)
+        safe = roll.safe.numpy().astype(bool)
+        intervals = np.minimum(rest.numpy() + 1, self.steps) * self.checks_per_step
+        cert = certified.certify(self.scene, coef, intervals, safe, self.checks_per_step, self.dt,
+                                 self.safety_distance, self.certify_depth)
+        reason = roll.reason.numpy()
+        lost = safe & ~cert.ok
+        reason[lost] = np.where(cert.why[lost] == certified.UNCERTIFIED, int(Reason.UNCERTIFIED), cert.why[lost])
+        roll.safe.assign(wp.array((safe & cert.ok).astype(np.int32), dtype=wp.int32, device=self.device))
+        roll.reason.assign(wp.array(reason.astype(np.int32), dtype=wp.int32, device=self.device))
+        roll.certified_bound = wp.array(cert.bound.astype(np.float32), dtype=wp.float32, device=self.device)
+        roll.coefficients = coef
+        roll.certified_items = cert.items_per_level
 
     # ------------------------------------------------------------------------------------------------------
     REST_TORQUE_POSES = 64  # random poses over which the torques needed to stand still are looked at
@@ -436,7 +511,8 @@ class BrakingShield:
     def filter(self, state, action) -> ShieldResult:
         """The shield's decision for setpoints state = (q, qd, qdd) and actions (W, J).
 
-        info: `min_distance` and `braking_time` of the candidate's rollout, `reason` (`Reason` codes)."""
+        info: `min_distance` and `braking_time` of the candidate's rollout, `reason` (`Reason` codes); with
+        `certified`, also `certified_bound` (the rollout's certified lower bound on the self/static distances)."""
         q, qd, qdd = state
         candidate, lo, hi = self.kinematic.next_acceleration_and_bounds(action, q, qd, qdd)
         roll = self.check(q, qd, qdd, candidate)
@@ -448,6 +524,8 @@ class BrakingShield:
                   inputs=[q, qd, qdd, candidate, lo, hi, roll.safe, self._full, self._brake, self._clip],
                   outputs=[qdd_next, executed, adjusted], device=self.device)
         info = {"min_distance": roll.min_distance, "braking_time": roll.braking_time, "reason": roll.reason}
+        if self.certified:
+            info["certified_bound"] = roll.certified_bound
         return ShieldResult(executed, adjusted, qdd_next, info)
 
 

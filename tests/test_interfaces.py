@@ -38,7 +38,8 @@ def test_shield_configs_have_defaults_in_the_registry_and_reject_unknown_options
         registry.shield_config("braking", warp_speed=9)
     with pytest.raises(ValueError, match="torque_scale: invalid value 1.5"):
         registry.make_shield("braking", scenes.make("one_iiwa", fidelity="kinematic"), torque_scale=1.5)
-    assert [r.name.lower() for r in Reason] == ["safe", "self", "static", "moving", "torque", "timeout"]
+    assert [r.name.lower() for r in Reason] == ["safe", "self", "static", "moving", "torque", "timeout",
+                                                "uncertified"]
 
 
 def test_env_config_identity_and_errors():

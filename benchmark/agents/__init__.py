@@ -2,10 +2,13 @@
 
 - `RandomPolicy` (random.py): uniform actions, the random agent of the thesis' evaluations;
 - `ScriptedReach` (scripted.py): a joint-space reaching controller, no training;
+- `BangBangPolicy` (adversarial.py): actions at +-1 with random sign flips (15 % per step), an adversary for
+  the braking shield's certified check;
 - `HumanReachAgent` (human.py): what moves the human of the human scene.
 Trained policies (rsl-rl checkpoints) are torch modules with the same call signature.
 """
 
+from benchmark.agents.adversarial import BangBangPolicy
 from benchmark.agents.human import HumanReachAgent
 from benchmark.agents.random import RandomPolicy
 from benchmark.agents.scripted import ScriptedReach, arm_joints
@@ -16,9 +19,19 @@ def make_policy(name: str, env, seed: int = 0):
     """The task policy `name` (one of `benchmark.registry.POLICIES`) for a batched environment."""
     if name == "random":
         return RandomPolicy(env.num_actions, seed)
+    if name == "bang_bang":
+        return BangBangPolicy(env.num_actions, seed)
     if name == "scripted_reach":
         return ScriptedReach(env)
     raise ValueError(f"unknown policy {name!r}; valid policies: {', '.join(POLICIES)}")
 
 
-__all__ = ["HumanReachAgent", "POLICIES", "RandomPolicy", "ScriptedReach", "arm_joints", "make_policy"]
+__all__ = [
+    "POLICIES",
+    "BangBangPolicy",
+    "HumanReachAgent",
+    "RandomPolicy",
+    "ScriptedReach",
+    "arm_joints",
+    "make_policy",
+]
