@@ -83,6 +83,8 @@ def perf_braking(
     device: str = typer.Option("cpu", help="Warp device"),
     seconds: float = typer.Option(1.0, help="minimum timed seconds per world count"),
     torque_check: bool = typer.Option(False, help="also check torques (inverse dynamics of the setpoints)"),
+    certified: bool = typer.Option(False, help="the certified check: a lower bound on every checked pair's "
+                                               "distance over each whole interval (BrakingConfig.certified)"),
     peer: bool = typer.Option(True, help="time the thesis-style PyBullet check in the same run"),
     out: Path = typer.Option(None, help="also write the figures to this JSON file"),
 ):
@@ -91,10 +93,11 @@ def perf_braking(
     from benchmark.perf import braking
 
     check_scene(scene)
-    rows = braking.run(scene, parse_ints(worlds), device, seconds, torque_check=torque_check)
+    rows = braking.run(scene, parse_ints(worlds), device, seconds, torque_check=torque_check, certified=certified)
     peer_result = braking.pybullet_peer(scene, torque_check=torque_check) if peer else None
     where = machine.describe(device)
-    table = Table(title=f"Braking shield, {scene}, torque check {'on' if torque_check else 'off'}\n{where}")
+    table = Table(title=f"Braking shield, {scene}, torque check {'on' if torque_check else 'off'}"
+                        f"{', certified' if certified else ''}\n{where}")
     for col in ("worlds", "decisions/s", "per call", "real-time ratio per world", "x PyBullet"):
         table.add_column(col, justify="right")
     for r in rows:

@@ -23,7 +23,7 @@ from benchmark.cli.common import (
 
 SUITE_SCENES = "one_iiwa,two_iiwas,three_iiwas,armar6"
 SUITE_SHIELDS = "none,kinematic,qp,braking"
-SUITE_POLICIES = "random,scripted_reach"
+SUITE_POLICIES = "random,scripted_reach,bang_bang"  # bang_bang: an adversary, not only uniform noise
 SUITE_DIR = Path("results/suite")
 
 
@@ -37,7 +37,7 @@ def register(app: typer.Typer):
 def run_cmd(
     scene: str = typer.Option(SUITE_SCENES, help="comma-separated scenes"),
     shield: str = typer.Option(SUITE_SHIELDS, help="comma-separated shields"),
-    policy: str = typer.Option(SUITE_POLICIES, help="comma-separated policies: random, scripted_reach"),
+    policy: str = typer.Option(SUITE_POLICIES, help="comma-separated policies: random, scripted_reach, bang_bang"),
     task: str = typer.Option("reach", help="reach or velocity"),
     targets: str = typer.Option("single", help="single, alternating or simultaneous"),
     episodes: int = typer.Option(100, min=1, help="episodes per row"),
@@ -170,7 +170,7 @@ def suite_dir(root: Path | None = None) -> Path:
 
 def default_suite(ctx: typer.Context):
     """Without a command: the default suite on the CPU: the static scenes x shields {none, kinematic, qp, braking}
-    x policies {random, scripted_reach} (32 episodes of 8 s per row), then the leaderboard. Each suite run writes
+    x policies {random, scripted_reach, bang_bang} (32 episodes of 8 s per row), then the leaderboard. Each suite run writes
     to a new folder results/suite/<UTC date and time>/ and deletes nothing."""
     if ctx.invoked_subcommand is not None:
         return

@@ -22,10 +22,11 @@ def braking_stats(
     worlds: int = typer.Option(64, min=1, help="worlds run in parallel"),
     seed: int = typer.Option(0),
     device: str = typer.Option("cpu"),
+    certified: bool = typer.Option(False, help="also rows with the certified check (BrakingConfig.certified)"),
     out: Path = typer.Option(None, help="also write the figures to this JSON file"),
 ):
     """Random agents through the braking shield (Table 4.2), without it (Table 4.4) and with torque limits at
-    60 % (Table 4.5)."""
+    60 % (Table 4.5); with --certified also through the certified braking shield."""
     from benchmark import random_agent
 
     names = [s for s in scenes_.split(",") if s]
@@ -35,6 +36,8 @@ def braking_stats(
                          "armar6": "5.4-5.6 %"}
     configs = [("braking", {}), ("kinematic", {}), ("braking", {"torque_scale": 0.6}),
                ("braking", {"torque_scale": 0.6, "torque_check": True})]
+    if certified:
+        configs.insert(1, ("braking", {"certified": True}))
     table = Table(title=f"Random agent, {episodes} episodes of 8 s per row (collisions judged on setpoints at "
                         f"{random_agent.FINE_SAMPLES} points per step)")
     for col in ("scene", "shield", "torque limit", "episodes with collision", "closest distance",
@@ -46,7 +49,8 @@ def braking_stats(
             for shield, opts in configs:
                 if "torque_scale" in opts and name != "one_iiwa":
                     continue  # Table 4.5 is run on one iiwa here (add scenes with --scenes to extend)
-                label = f"{name} {shield}" + (" torque" if opts else "")
+                label = f"{name} {shield}" + (" certified" if opts.get("certified") else
+                                              " torque" if opts else "")
                 task = progress.add_task(label, total=1)
                 stats = random_agent.run(name, shield, episodes=episodes, worlds=worlds, seed=seed, device=device,
                                          progress=lambda k, n, task=task: progress.update(task, completed=k,
@@ -55,10 +59,13 @@ def braking_stats(
                 torque = "-" if stats.torque_violation_rate is None else f"{stats.torque_violation_rate:.1%}"
                 limit = "100 %" if "torque_scale" not in opts else (
                     "60 %, checked" if opts.get("torque_check") else "60 %, unchecked")
-                table.add_row(name, shield if shield == "braking" else "none (kinematic only)", limit,
+                shown = ("braking, certified" if opts.get("certified") else shield) if shield == "braking" \
+                    else "none (kinematic only)"
+                table.add_row(name, shown, limit,
                               f"{stats.any_collision_rate:.1%}", f"{stats.closest_distance * 100:.2f} cm",
                               f"{stats.mean_closest_distance * 100:.2f} cm", f"{stats.adjustment_rate:.1%}",
-                              thesis_adjustment.get(name, "-") if shield == "braking" and not opts else "-", torque)
+                              thesis_adjustment.get(name, "-") if shield == "braking" and "torque_scale" not in opts
+                              else "-", torque)
     console.print(table)
     console.print("Thesis: no collisions with the braking shield, closest distance 0.46-0.93 cm (Table 4.2); ARMAR-6 "
                   "without it 75 % of episodes collide (Table 4.4); with tau_max -40 % 52.3 % (one iiwa) violate "
