@@ -68,3 +68,10 @@ def test_default_suite_writes_a_new_folder_and_deletes_nothing(tmp_path, monkeyp
     assert mine.read_text() == "not written by the suite\n"
     assert "new folder results/suite/<UTC date and time>/ (nothing is deleted)" in " ".join(
         runner.invoke(app, ["--help"]).output.split())
+
+
+def test_perf_braking_certified_small():
+    result = runner.invoke(app, ["perf", "braking", "--scene", "one_iiwa", "--worlds", "1", "--seconds", "0.05",
+                                 "--no-peer", "--certified"])
+    assert result.exit_code == 0, result.output
+    assert "certified" in result.output and "decisions/s" in result.output
