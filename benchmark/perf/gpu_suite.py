@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-PARTS = ("braking", "env", "kinematic", "distance")
+PARTS = ("braking", "env", "kinematic", "distance", "certified")
 
 # World counts per part: "full" on the GPU; "tiny" runs the same code paths (the same kernels, defined in the
 # same order) in seconds, for compiling the kernels ahead of time on a CPU.
 SIZES = {
     "full": {"kinematic": (1, 4096, 65536, 1048576, 4194304), "distance": (1, 4096, 65536),
-             "braking": (1, 4096, 16384, 65536), "env": (1, 64, 4096, 65536)},
+             "braking": (1, 4096, 16384, 65536), "env": (1, 64, 4096, 65536), "certified": (1, 4096, 16384, 65536)},
     "tiny": {part: (1,) for part in PARTS},
 }
 
@@ -91,7 +91,21 @@ def _env(device, worlds, min_seconds, report):
                   f"{r.steps_per_s_with_inference:.3e} with inference", flush=True)
 
 
-RUNNERS = {"kinematic": _kinematic, "distance": _distance, "braking": _braking, "env": _env}
+def _certified(device, worlds, min_seconds, report):
+    """The braking shield with the certified check (BrakingConfig.certified) beside the sampled one."""
+    from benchmark.perf import braking
+
+    for name in ("three_iiwas", "one_iiwa"):
+        rows = braking.run(name, worlds, device, min_seconds=min_seconds, certified=True)
+        report[f"certified_{name}"] = [r.__dict__ for r in rows]
+        for r in rows:
+            print(f"certified braking {name} W={r.worlds:>6}: {r.decisions_per_s:.3e} shielded decisions/s "
+                  f"({r.seconds_per_call * 1e3:.2f} ms per call, real-time ratio per world "
+                  f"{r.real_time_ratio:.2e})", flush=True)
+
+
+RUNNERS = {"kinematic": _kinematic, "distance": _distance, "braking": _braking, "env": _env,
+           "certified": _certified}
 
 
 def run(parts, device: str, sizes: str = "full", min_seconds: float = 0.3) -> dict:
