@@ -40,11 +40,18 @@ class Stats:
 
 def run(scene_name: str, shield: str = "braking", episodes: int = 16, worlds: int = 16, seconds: float = 8.0,
         dt: float = 0.1, seed: int = 0, torque_scale: float | None = None, torque_check: bool = False,
-        device: str = "cpu", progress=None, **shield_options) -> Stats:
+        device: str = "cpu", progress=None, policy: str = "random", judge_samples: int = FINE_SAMPLES,
+        **shield_options) -> Stats:
     """`shield`: "braking" or "kinematic" (the kinematic mapping alone, no collision avoidance).
-    `torque_scale`: judge torque violations against torque_scale x tau_max (None: no torque figures)."""
+    `torque_scale`: judge torque violations against torque_scale x tau_max (None: no torque figures).
+    `policy`: "random" (uniform actions) or "bang_bang" (benchmark.agents.BangBangPolicy, an adversary);
+    `judge_samples`: setpoint poses judged per decision step (default the environments' 24)."""
     if shield not in ("braking", "kinematic"):
         raise ValueError(f"shield must be 'braking' or 'kinematic', got {shield!r}")
+    if policy not in ("random", "bang_bang"):
+        raise ValueError(f"policy must be 'random' or 'bang_bang', got {policy!r}")
+    if not (isinstance(judge_samples, int) and judge_samples >= 1):
+        raise ValueError(f"judge_samples must be a positive integer, got {judge_samples!r}")
     rounds = -(-episodes // worlds)
     scene = scenes.make(scene_name, num_worlds=worlds, device=device, fidelity="kinematic", seed=seed)
     kin = KinematicShield(scene.limits, dt, device=device, dtype=np.float32)
@@ -63,6 +70,11 @@ def run(scene_name: str, shield: str = "braking", episodes: int = 16, worlds: in
 
         human = HumanReachAgent(scene.moving, dt, seed=scene.seed)
     rng = np.random.default_rng(seed)
+    adversary = None
+    if policy == "bang_bang":
+        from benchmark.agents import BangBangPolicy
+
+        adversary = BangBangPolicy(scene.num_joints, seed)
     steps = int(round(seconds / dt))
     collided = np.zeros((rounds * worlds, 3), bool)
     closest = np.full(rounds * worlds, np.inf)
@@ -82,7 +94,9 @@ def run(scene_name: str, shield: str = "braking", episodes: int = 16, worlds: in
             braking.reset(q, qd, qdd)
         alive = np.ones(worlds, bool)
         for k in range(steps):
-            action = wp.array(rng.uniform(-1.0, 1.0, (worlds, scene.num_joints)).astype(np.float32), device=device)
+            drawn = rng.uniform(-1.0, 1.0, (worlds, scene.num_joints)).astype(np.float32) if adversary is None \
+                else adversary(np.zeros((worlds, 1)))
+            action = wp.array(drawn, device=device)
             start = time.perf_counter()
             if braking is None:
                 qdd_next = kin.next_acceleration(action, q, qd, qdd)
@@ -93,7 +107,7 @@ def run(scene_name: str, shield: str = "braking", episodes: int = 16, worlds: in
                 adjusted = decision.adjusted.numpy()
             wp.synchronize()
             wall += time.perf_counter() - start
-            fine_q, fine_qd, fine_qdd = kin.interpolate(q, qd, qdd, qdd_next, FINE_SAMPLES)
+            fine_q, fine_qd, fine_qdd = kin.interpolate(q, qd, qdd, qdd_next, judge_samples)
             if human is not None:
                 human.step(dt)
             elif scene.moving is not None:

@@ -75,3 +75,13 @@ def test_perf_braking_certified_small():
                                  "--no-peer", "--certified"])
     assert result.exit_code == 0, result.output
     assert "certified" in result.output and "decisions/s" in result.output
+
+
+def test_braking_stats_with_an_adversary_and_a_dense_judge():
+    result = runner.invoke(app, ["braking-stats", "--scenes", "two_iiwas", "--episodes", "2", "--worlds", "2",
+                                 "--policy", "bang_bang", "--judge-samples", "48", "--certified"])
+    assert result.exit_code == 0, result.output
+    assert "bang_bang agent" in result.output and "48 points per step" in result.output
+    assert "certified" in result.output
+    result = runner.invoke(app, ["braking-stats", "--policy", "genius"])
+    assert result.exit_code == 2 and "random or bang_bang" in result.output

@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from benchmark.cli.common import check_scene, console, parse_ints, progress_bar
+from benchmark.cli.common import check_scene, console, fail, parse_ints, progress_bar
 
 
 def register(app: typer.Typer):
@@ -23,12 +23,16 @@ def braking_stats(
     seed: int = typer.Option(0),
     device: str = typer.Option("cpu"),
     certified: bool = typer.Option(False, help="also rows with the certified check (BrakingConfig.certified)"),
+    policy: str = typer.Option("random", help="the agent: random (uniform actions) or bang_bang (an adversary)"),
+    judge_samples: int = typer.Option(24, min=1, help="setpoint poses judged per 0.1 s step"),
     out: Path = typer.Option(None, help="also write the figures to this JSON file"),
 ):
     """Random agents through the braking shield (Table 4.2), without it (Table 4.4) and with torque limits at
     60 % (Table 4.5); with --certified also through the certified braking shield."""
     from benchmark import random_agent
 
+    if policy not in ("random", "bang_bang"):
+        fail(f"--policy: random or bang_bang, got {policy!r}")
     names = [s for s in scenes_.split(",") if s]
     for name in names:
         check_scene(name)
@@ -38,8 +42,8 @@ def braking_stats(
                ("braking", {"torque_scale": 0.6, "torque_check": True})]
     if certified:
         configs.insert(1, ("braking", {"certified": True}))
-    table = Table(title=f"Random agent, {episodes} episodes of 8 s per row (collisions judged on setpoints at "
-                        f"{random_agent.FINE_SAMPLES} points per step)")
+    table = Table(title=f"{policy} agent, {episodes} episodes of 8 s per row (collisions judged on setpoints at "
+                        f"{judge_samples} points per step)")
     for col in ("scene", "shield", "torque limit", "episodes with collision", "closest distance",
                 "mean closest", "adjustment rate", "thesis adj.", "torque violations"):
         table.add_column(col, justify="right")
@@ -53,6 +57,7 @@ def braking_stats(
                                               " torque" if opts else "")
                 task = progress.add_task(label, total=1)
                 stats = random_agent.run(name, shield, episodes=episodes, worlds=worlds, seed=seed, device=device,
+                                         policy=policy, judge_samples=judge_samples,
                                          progress=lambda k, n, task=task: progress.update(task, completed=k,
                                                                                           total=n), **opts)
                 results.append(stats.__dict__ | {"options": opts})
@@ -65,7 +70,7 @@ def braking_stats(
                               f"{stats.any_collision_rate:.1%}", f"{stats.closest_distance * 100:.2f} cm",
                               f"{stats.mean_closest_distance * 100:.2f} cm", f"{stats.adjustment_rate:.1%}",
                               thesis_adjustment.get(name, "-") if shield == "braking" and "torque_scale" not in opts
-                              else "-", torque)
+                              and policy == "random" else "-", torque)
     console.print(table)
     console.print("Thesis: no collisions with the braking shield, closest distance 0.46-0.93 cm (Table 4.2); ARMAR-6 "
                   "without it 75 % of episodes collide (Table 4.4); with tau_max -40 % 52.3 % (one iiwa) violate "
