@@ -460,9 +460,7 @@ class BrakingShield:
 
     def _start_problems(self, q, worlds):
         qn = q.numpy() if isinstance(q, wp.array) else np.asarray(q, np.float32)
-        rows = np.arange(qn.shape[0]) if worlds is None else np.asarray(worlds).reshape(-1)
-        if rows.dtype == bool:
-            rows = np.nonzero(rows)[0]
+        rows = _rows(qn.shape[0], worlds)
         ok = np.ones(rows.size, bool)
         why = [""] * rows.size
         finite = np.isfinite(qn[rows]).all(axis=1)
@@ -494,9 +492,7 @@ class BrakingShield:
         """Check that the worlds' setpoints are at rest and pass every check (the initial background check,
         section 4.4; see `accepts_start`); raises ValueError naming the first world that does not."""
         qn = q.numpy() if isinstance(q, wp.array) else np.asarray(q)
-        rows = np.arange(qn.shape[0]) if worlds is None else np.asarray(worlds).reshape(-1)
-        if rows.dtype == bool:
-            rows = np.nonzero(rows)[0]
+        rows = _rows(qn.shape[0], worlds)
         for name, x in (("qd", qd), ("qdd", qdd)):
             if x is not None:
                 xn = x.numpy() if isinstance(x, wp.array) else np.asarray(x)
@@ -527,6 +523,12 @@ class BrakingShield:
         if self.certified:
             info["certified_bound"] = roll.certified_bound
         return ShieldResult(executed, adjusted, qdd_next, info)
+
+
+def _rows(num_worlds: int, worlds) -> np.ndarray:
+    """The world indices `worlds` names (None: all; a boolean mask or indices)."""
+    rows = np.arange(num_worlds) if worlds is None else np.asarray(worlds).reshape(-1)
+    return np.nonzero(rows)[0] if rows.dtype == bool else rows
 
 
 @wp.kernel

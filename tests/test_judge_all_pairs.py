@@ -138,18 +138,16 @@ def _judged_poses(env, steps: int, seed: int):
     policy = RandomPolicy(env.num_actions, seed)
     obs = env.reset()
     collisions = 0
-    ended = []
     for _ in range(steps):
-        obs, _, term, trunc, info = env.step(policy(obs))
+        obs, _, term, _, _ = env.step(policy(obs))
         collisions += int(term.numpy().sum())
-        ended.append(term.numpy() | trunc.numpy())
-    return captured, collisions, ended
+    return captured, collisions
 
 
 @pytest.mark.parametrize("name", scenes.names())
 def test_braking_episodes_never_touch_any_pair(name):
     env = make_env(name, shield="braking", num_worlds=3, seed=11, episode_seconds=2.0)
-    captured, collisions, _ = _judged_poses(env, steps=25, seed=11)
+    captured, collisions = _judged_poses(env, steps=25, seed=11)
     worst = judged_minimum(env.scene, captured)
     assert worst["self"] >= 0.0 and worst["static"] >= 0.0, f"{name}: a pair outside the checked list: {worst}"
     if env.scene.moving is None:
@@ -161,7 +159,7 @@ def test_braking_episodes_never_touch_any_pair(name):
 def test_the_all_pairs_check_finds_collisions():
     """The check itself can fail: without a shield a random agent collides, and the all-pairs judge sees it."""
     env = make_env("one_iiwa", shield="kinematic", num_worlds=3, seed=2, episode_seconds=2.0)
-    captured, collisions, _ = _judged_poses(env, steps=15, seed=2)
+    captured, collisions = _judged_poses(env, steps=15, seed=2)
     assert collisions > 0
     worst = judged_minimum(env.scene, captured)
     assert min(worst["self"], worst["static"]) < 0.0
