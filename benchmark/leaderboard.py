@@ -82,6 +82,12 @@ def _metric(entry: dict, group: list[dict], m: str) -> None:
     entry[m + "_interval"] = f"t 95 % over {len(values)} seeds" if len(values) > 1 else "n/a (1 seed)"
 
 
+def shield_label(entry: dict) -> str:
+    """The shield's name, with its non-default options where a row has any (e.g. "braking (torque_check=true)")."""
+    config = entry.get("shield_config", "default")
+    return entry["shield"] if config == "default" else f"{entry['shield']} ({config.replace(';', ', ')})"
+
+
 def aggregate(rows: list[dict]) -> Rows:
     """Per configuration (scene, task, targets, shield, policy and the rest of the config hash) of this benchmark
     version: each metric's estimate and 95 % interval (see the module's docstring). Rows of other benchmark versions
@@ -103,6 +109,7 @@ def aggregate(rows: list[dict]) -> Rows:
             raise ValueError(f"seed {twice[0]} of configuration {key[-1]} ({key[0]} {key[3]} {key[4]}) appears "
                              f"twice: a seed counts once")
         entry = dict(zip(("scene", "task", "targets", "shield", "policy", "config_hash"), key))
+        entry["shield_config"] = group[0].get("shield_config", "default")
         entry["benchmark_version"] = BENCHMARK_VERSION
         entry["seeds"] = len(group)
         entry["episodes"] = sum(r["episodes"] for r in group)
@@ -188,7 +195,7 @@ def rich_table(table: list[dict], title: str):
                 "real-time"):
         view.add_column(col, justify="right")
     for e in table:  # estimate over its interval, so that the table fits 120 columns
-        view.add_row(rich_text(e["scene"]), rich_text(e["shield"]), rich_text(e["policy"]), str(e["seeds"]),
+        view.add_row(rich_text(e["scene"]), rich_text(shield_label(e)), rich_text(e["policy"]), str(e["seeds"]),
                      str(e["episodes"]), *(escape(c) for c in _cells(e, "\n")))
     return view
 
@@ -199,7 +206,7 @@ def markdown(table: list[dict]) -> str:
               "adjustment rate | closest distance (cm) | kinematic violations | real-time ratio |"),
              "|" + " --- |" * 11]
     for e in table:
-        lines.append("| " + " | ".join([markdown_text(e["scene"]), markdown_text(e["shield"]),
+        lines.append("| " + " | ".join([markdown_text(e["scene"]), markdown_text(shield_label(e)),
                                         markdown_text(e["policy"]), str(e["seeds"]), str(e["episodes"]),
                                         *_cells(e)]) + " |")  # numbers: no text from a CSV
     for line in footer(table).splitlines():

@@ -41,13 +41,15 @@ from benchmark import registry
 from benchmark.envs.config import EnvConfig
 from benchmark.version import BENCHMARK_VERSION
 
-FIELDS = ("scene", "task", "targets", "shield", "policy", "seed", "episodes", "fidelity", "judged_on",
-          "judge_samples", "targets_per_second", "targets_per_second_per_arm", "closest_distance", "closest_self",
-          "closest_static", "closest_moving", "adjustment_rate", "collision_self", "collision_static",
+FIELDS = ("scene", "task", "targets", "shield", "shield_config", "policy", "seed", "episodes", "fidelity",
+          "judged_on", "judge_samples", "targets_per_second", "targets_per_second_per_arm", "closest_distance",
+          "closest_distance_min", "closest_self", "closest_static", "closest_moving", "tracking_deviation",
+          "adjustment_rate", "collision_self", "collision_static",
           "collision_moving", "collision_any", "torque_violation", "torque_saturation", "kinematic_violation_rate",
           "time_until_collision", "real_time_ratio", "qp_infeasible", "version", "benchmark_version", "commit",
           "device", "config_hash", "date")
-METRICS = ("targets_per_second", "closest_distance", "closest_self", "closest_static", "closest_moving",
+METRICS = ("targets_per_second", "closest_distance", "closest_distance_min", "closest_self", "closest_static",
+           "closest_moving", "tracking_deviation",
            "adjustment_rate", "collision_self", "collision_static", "collision_moving", "collision_any",
            "torque_violation", "torque_saturation", "kinematic_violation_rate", "time_until_collision",
            "real_time_ratio")
@@ -109,6 +111,20 @@ def _provenance() -> dict:
     return {"version": ver, "commit": commit}
 
 
+def shield_config_text(env: EnvConfig) -> str:
+    """The shield config's fields that differ from the shield's default, as "name=value;..." ("default" if none),
+    so that rows of one shield with other options are told apart in a CSV and on the leaderboard."""
+    default = registry.SHIELDS[env.shield].default_config
+    config = env.resolved_shield_config
+    changed = [f"{f.name}={_option_text(getattr(config, f.name))}" for f in dataclasses.fields(config)
+               if getattr(config, f.name) != getattr(default, f.name)]
+    return ";".join(changed) or "default"
+
+
+def _option_text(value) -> str:
+    return str(value).lower() if isinstance(value, bool) else repr(value) if isinstance(value, str) else str(value)
+
+
 def run_row(cfg: RunConfig, seed: int, progress=None) -> dict:
     """Run cfg.episodes episodes (cfg.worlds at a time) and return the row."""
     import warp as wp
@@ -136,12 +152,18 @@ def run_row(cfg: RunConfig, seed: int, progress=None) -> dict:
     mean = lambda xs: float(np.mean(xs)) if len(xs) else math.nan  # noqa: E731
     row = {
         "scene": cfg.scene, "task": cfg.task, "targets": cfg.targets, "shield": cfg.shield, "policy": cfg.policy,
+        "shield_config": shield_config_text(cfg.env),
         "seed": seed, "episodes": len(episodes), "fidelity": cfg.env.fidelity, "judged_on": cfg.env.judged_on,
         "judge_samples": cfg.env.judge_samples,
         "targets_per_second": mean([e.targets_per_second for e in episodes]),
         "targets_per_second_per_arm": ";".join(f"{x:.4f}" for x in
                                                np.mean([e.targets_per_second_per_arm for e in episodes], axis=0)),
         "closest_distance": mean([e.closest_distance for e in episodes]),
+        # the closest any episode came: what a safety claim is about (the mean is what Table 4.2 reports)
+        "closest_distance_min": float(np.min([e.closest_distance for e in episodes])),
+        # dynamic fidelity: the largest capsule displacement of the actual robot from its setpoints (m)
+        "tracking_deviation": float(np.max([e.tracking_deviation for e in episodes])) if cfg.env.fidelity ==
+        "dynamic" and episodes else math.nan,
         **{f"closest_{c}": (math.nan if not np.isfinite(d := mean([e.closest_per_category[c] for e in episodes]))
                             or d >= NO_PAIRS else d) for c in ("self", "static", "moving")},
         "adjustment_rate": mean([e.adjustment_rate for e in episodes]),
@@ -178,6 +200,7 @@ _HASH = re.compile(r"[0-9a-f]{12}")
 _COMMIT = re.compile(r"[0-9a-f]{4,40}|unknown")
 _VERSION = re.compile(r"[0-9A-Za-z][0-9A-Za-z.+_-]{0,63}")  # a package version (PEP 440) or "unknown"
 _DEVICE = re.compile(r"cpu|cuda(?::[0-9]{1,3})?")
+_SHIELD_CONFIG = re.compile(r"default|[a-z_][a-z0-9_]*=[0-9A-Za-z.+'_-]{1,40}(?:;[a-z_][a-z0-9_]*=[0-9A-Za-z.+'_-]{1,40})*")
 _DATE = re.compile(r"[0-9]{4}-[0-9]{2}-[0-9]{2}T[0-9]{2}:[0-9]{2}:[0-9]{2}(?:\.[0-9]+)?[+-][0-9]{2}:[0-9]{2}")
 
 
@@ -253,6 +276,8 @@ def _parsers() -> dict:
     rate = _number(0.0, 1.0, what="a rate in [0, 1]")
     distance = _number(nan=True, what="a finite distance")
     return {
+        "shield_config": _pattern(_SHIELD_CONFIG, "default or name=value;... (the shield's non-default options)"),
+        "closest_distance_min": distance, "tracking_deviation": _number(0.0, nan=True, what="a distance >= 0"),
         "scene": _name(scenes.names(), "scene"), "task": _name(registry.TASKS, "task"),
         "targets": _name(registry.TARGET_MODES, "target mode"), "shield": _name(registry.SHIELDS, "shield"),
         "policy": _name(registry.POLICIES, "policy"), "seed": _int(0), "episodes": _int(1),

@@ -28,6 +28,7 @@ import math
 import numpy as np
 import warp as wp
 
+from scenes.scene import Scene
 from shields.base import ShieldConfig, ShieldResult
 from shields.kinematic import KinematicShield
 from shields.kinematic.kernels import kernels_for
@@ -255,11 +256,16 @@ class BrakingConfig(ShieldConfig):
     brake_jerk_scale: float = 1.0  # j_brake = scale x j_max (<= 1)
     max_braking_time: float = 2.0  # s; a longer braking trajectory is unsafe (reference code)
     check_moving: bool = True  # include moving obstacles (their forecast) in the rollout's checks
-    torque_checks_per_step: int = 10  # torque samples per step: torques are smooth but peak between samples
+    # torque samples per step, at t = dt i / n from the step's start: by default exactly where the dynamic
+    # fidelity's drives evaluate their torques (Scene.SUBSTEPS sub-steps per decision), so that the drives' feedforward
+    # is checked at every sub-step it is applied in (torques are smooth but peak between samples)
+    torque_checks_per_step: int = Scene.SUBSTEPS
     # certified check (shields/certified.py): a conservative lower bound on every checked self/static pair's
     # distance over each whole interval between samples, refined by halving up to certify_depth levels; an
     # interval still uncertified there makes the rollout unsafe (Reason.UNCERTIFIED). Moving obstacles stay sampled.
-    certified: bool = False
+    # On by default: it costs 1.4-2.9x the sampled check on a CPU core (results/perf/2026-12-15-cpu-certified.log)
+    # and turns "no collision at the samples" into "no collision of the setpoints in continuous time".
+    certified: bool = True
     certify_depth: int = 6
 
     def validate(self, dt: float) -> None:
@@ -315,7 +321,6 @@ class BrakingShield:
         self.safety_distance = float(safety_distance)
         self.checks_per_step = int(checks_per_step)
         self.torque_check = bool(torque_check)
-        # torques are smooth but peak between samples: checked at 100 Hz like the thesis' checks
         self.torque_checks_per_step = int(torque_checks_per_step)
         self.torque_scale = float(torque_scale)
         self.max_braking_time = float(max_braking_time)

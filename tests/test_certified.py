@@ -18,7 +18,7 @@ def _rollouts(name, policy, worlds=3, decisions=(4, 9), seed=0):
     """(scene, shield, coef, intervals per rollout) of the candidate rollouts met at the given decisions of a
     sampled braking shield driven by `policy` ("random" or "bang_bang")."""
     scene = scenes.make(name, num_worlds=worlds, fidelity="kinematic", seed=seed)
-    shield = BrakingShield(scene)
+    shield = BrakingShield(scene, certified=False)
     q = scene.sample_poses()
     qd, qdd = wp.zeros_like(q), wp.zeros_like(q)
     agent = (BangBangPolicy if policy == "bang_bang" else RandomPolicy)(scene.num_joints, seed)
@@ -83,7 +83,7 @@ def _find_counterexample(seed=2, worlds=64, decisions=40):
     """Seeded search: armar6, bang-bang agent, sampled braking shield. Returns the first (state, candidate,
     rollout) where the sampled check passes but the dense float64 minimum is below the safety distance."""
     scene = scenes.make("armar6", num_worlds=worlds, fidelity="kinematic", seed=seed)
-    shield = BrakingShield(scene)
+    shield = BrakingShield(scene, certified=False)
     q = scene.sample_poses()
     qd, qdd = wp.zeros_like(q), wp.zeros_like(q)
     agent = BangBangPolicy(scene.num_joints, seed)
@@ -115,7 +115,7 @@ def test_counterexample_sampled_passes_certified_rejects():
     print(f"\narmar6 bang-bang: samples >= {sampled_min * 100:.3f} cm, dense minimum {dense_min * 100:.3f} cm")
     scene = scenes.make("armar6", num_worlds=1, fidelity="kinematic")
     args = [wp.array(x) for x in (q, qd, qdd, cand)]
-    sampled = BrakingShield(scene).check(*args)
+    sampled = BrakingShield(scene, certified=False).check(*args)
     assert sampled.safe.numpy()[0] == 1 and sampled.min_distance.numpy()[0] >= 0.01
     strict = BrakingShield(scene, certified=True).check(*args)
     assert strict.safe.numpy()[0] == 0

@@ -70,18 +70,38 @@ def test_default_suite_writes_a_new_folder_and_deletes_nothing(tmp_path, monkeyp
         runner.invoke(app, ["--help"]).output.split())
 
 
-def test_perf_braking_certified_small():
-    result = runner.invoke(app, ["perf", "braking", "--scene", "one_iiwa", "--worlds", "1", "--seconds", "0.05",
-                                 "--no-peer", "--certified"])
-    assert result.exit_code == 0, result.output
-    assert "certified" in result.output and "decisions/s" in result.output
+def test_perf_braking_certified_and_sampled_small():
+    for check in ("certified", "sampled"):
+        result = runner.invoke(app, ["perf", "braking", "--scene", "one_iiwa", "--worlds", "1", "--seconds", "0.05",
+                                     "--no-peer", f"--{check}"])
+        assert result.exit_code == 0, result.output
+        assert f"{check} check" in result.output and "decisions/s" in result.output
 
 
 def test_braking_stats_with_an_adversary_and_a_dense_judge():
     result = runner.invoke(app, ["braking-stats", "--scenes", "two_iiwas", "--episodes", "2", "--worlds", "2",
-                                 "--policy", "bang_bang", "--judge-samples", "48", "--certified"])
+                                 "--policy", "bang_bang", "--judge-samples", "48", "--sampled"])
     assert result.exit_code == 0, result.output
     assert "bang_bang agent" in result.output and "48 points per step" in result.output
-    assert "certified" in result.output
+    assert "certified" in result.output and "sampled" in result.output
     result = runner.invoke(app, ["braking-stats", "--policy", "genius"])
     assert result.exit_code == 2 and "random or bang_bang" in result.output
+
+
+def test_shield_options_are_rows_of_their_own(tmp_path):
+    args = ["run", "--scene", "one_iiwa", "--shield", "braking", "--policy", "random", "--episodes", "1",
+            "--worlds", "1", "--seeds", "0", "--episode-seconds", "0.2", "--out", str(tmp_path)]
+    for extra in ([], ["--shield-option", "certified=false", "--shield-option", "checks_per_step=4"]):
+        result = runner.invoke(app, args + extra)
+        assert result.exit_code == 0, result.output
+    from benchmark import runner as store
+
+    rows = store.read_rows(tmp_path / "one_iiwa.csv")
+    assert sorted(r["shield_config"] for r in rows) == ["checks_per_step=4;certified=false", "default"]
+    assert len({r["config_hash"] for r in rows}) == 2
+    assert "braking (checks_per_step=4, certified=false)" in " ".join(result.output.split())
+    for bad, message in ((["--shield-option", "certified"], "expected NAME=VALUE"),
+                         (["--shield-option", "wings=2"], "has no option wings"),
+                         (["--shield-option", "certified=1=2"], "certified: expected True or False")):
+        result = runner.invoke(app, args + bad)
+        assert result.exit_code == 2 and message in result.output, result.output

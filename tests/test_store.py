@@ -185,22 +185,24 @@ def _with_version(text: str, version: int, lines=None) -> str:
 
 def test_rows_of_other_versions_are_ignored_by_resume_and_left_out_of_the_leaderboard(tmp_path, good_csv):
     path = tmp_path / "one_iiwa.csv"
-    path.write_text(_with_version(good_csv, 3), newline="")  # seeds 0 and 1, written by benchmark version 3
-    assert runner.load_all(tmp_path) == [] and runner.load_all(tmp_path).left_out == {3: 2}
+    other = BENCHMARK_VERSION + 1
+    path.write_text(_with_version(good_csv, other), newline="")  # seeds 0 and 1, written by another version
+    assert runner.load_all(tmp_path) == [] and runner.load_all(tmp_path).left_out == {other: 2}
     result = CliRunner().invoke(app, ["leaderboard", "--out", str(tmp_path)])
-    assert result.exit_code == 2 and "no results in" in result.output and "2 of version 3" in result.output
+    assert result.exit_code == 2 and "no results in" in result.output and f"2 of version {other}" in result.output
     written = runner.run(_cfg(), [0, 1, 2], tmp_path)  # resume does not skip rows of another version
     assert [r["seed"] for r in written] == [0, 1, 2]
     rows = runner.read_rows(path)
-    assert sorted((r["benchmark_version"], r["seed"]) for r in rows) == [(2, 0), (2, 1), (2, 2), (3, 0), (3, 1)]
+    assert sorted((r["benchmark_version"], r["seed"]) for r in rows) == [(BENCHMARK_VERSION, 0), (BENCHMARK_VERSION, 1),
+                                                                         (BENCHMARK_VERSION, 2), (other, 0), (other, 1)]
     table = leaderboard.aggregate(runner.load_all(tmp_path))
-    assert len(table) == 1 and table[0]["seeds"] == 3 and table.left_out == {3: 2}
+    assert len(table) == 1 and table[0]["seeds"] == 3 and table.left_out == {other: 2}
     result = CliRunner().invoke(app, ["leaderboard", "--out", str(tmp_path), "--markdown", str(tmp_path / "l.md")])
     assert result.exit_code == 0, result.output
-    assert "left out 2 rows of other benchmark versions (2 of version 3)" in " ".join(result.output.split())
+    assert f"left out 2 rows of other benchmark versions (2 of version {other})" in " ".join(result.output.split())
     assert "left out 2 rows" in (tmp_path / "l.md").read_text()
     # aggregate drops them too when handed rows of several versions
-    assert leaderboard.aggregate(runner.read_rows(path)).left_out == {3: 2}
+    assert leaderboard.aggregate(runner.read_rows(path)).left_out == {other: 2}
 
 
 def test_old_csv_is_a_clear_message(tmp_path, good_csv):
@@ -221,7 +223,7 @@ def test_old_csv_is_a_clear_message(tmp_path, good_csv):
 def test_duplicate_rows_in_a_file_are_refused(tmp_path, good_csv):
     lines = good_csv.splitlines(keepends=True)
     (tmp_path / "one_iiwa.csv").write_text("".join(lines + lines[1:2]), newline="")
-    with pytest.raises(ValueError, match=r"line 4: seed 0 of configuration \w+ \(benchmark version 2\) is "
+    with pytest.raises(ValueError, match=rf"line 4: seed 0 of configuration \w+ \(benchmark version {BENCHMARK_VERSION}\) is "
                                          r"already on line 2"):
         runner.read_rows(tmp_path / "one_iiwa.csv")
     result = CliRunner().invoke(app, ["leaderboard", "--out", str(tmp_path)])

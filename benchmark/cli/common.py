@@ -108,3 +108,28 @@ def parse_names(text: str, valid, what: str) -> list[str]:
         if n in chosen[:i]:
             fail(f"--{what}: {what} {n!r} given twice")
     return chosen
+
+
+def parse_options(items: list[str], what: str) -> dict:
+    """NAME=VALUE items into a dict: true/false as booleans, integers, floats, anything else as text."""
+    options = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name.isidentifier() or not text.strip():
+            fail(f"{what}: expected NAME=VALUE, got {item!r}")
+        if name in options:
+            fail(f"{what}: {name} given twice")
+        text = text.strip()
+        if text.lower() in ("true", "false"):
+            value = text.lower() == "true"
+        else:
+            try:
+                value = int(text)
+            except ValueError:
+                try:
+                    value = float(text)
+                except ValueError:
+                    value = text
+        options[name] = value
+    return options

@@ -83,8 +83,10 @@ def perf_braking(
     device: str = typer.Option("cpu", help="Warp device"),
     seconds: float = typer.Option(1.0, help="minimum timed seconds per world count"),
     torque_check: bool = typer.Option(False, help="also check torques (inverse dynamics of the setpoints)"),
-    certified: bool = typer.Option(False, help="the certified check: a lower bound on every checked pair's "
-                                               "distance over each whole interval (BrakingConfig.certified)"),
+    certified: bool = typer.Option(True, "--certified/--sampled",
+                                   help="the certified check (the default: a lower bound on every checked pair's "
+                                        "distance over each whole interval, BrakingConfig.certified) or the "
+                                        "sampled check only"),
     peer: bool = typer.Option(True, help="time the thesis-style PyBullet check in the same run"),
     out: Path = typer.Option(None, help="also write the figures to this JSON file"),
 ):
@@ -97,7 +99,7 @@ def perf_braking(
     peer_result = braking.pybullet_peer(scene, torque_check=torque_check) if peer else None
     where = machine.describe(device)
     table = Table(title=f"Braking shield, {scene}, torque check {'on' if torque_check else 'off'}"
-                        f"{', certified' if certified else ''}\n{where}")
+                        f", {'certified' if certified else 'sampled'} check\n{where}")
     for col in ("worlds", "decisions/s", "per call", "real-time ratio per world", "x PyBullet"):
         table.add_column(col, justify="right")
     for r in rows:

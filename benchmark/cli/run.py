@@ -17,6 +17,7 @@ from benchmark.cli.common import (
     console,
     fail,
     parse_names,
+    parse_options,
     parse_seeds,
     progress_bar,
 )
@@ -48,6 +49,9 @@ def run_cmd(
     judge_samples: int = typer.Option(24, help="poses the judge checks per 0.1 s step (24: the thesis' 240 Hz); "
                                              "actual positions under dynamic fidelity, setpoints under kinematic"),
     episode_seconds: float = typer.Option(8.0, help="length of an episode in seconds"),
+    shield_option: list[str] = typer.Option([], "--shield-option",
+                                            help="NAME=VALUE: a field of the shields' configs (repeatable), e.g. "
+                                                 "torque_check=true or certified=false"),
     out: Path = typer.Option(Path("results"), help="directory of the <scene>.csv files"),
     resume: bool = typer.Option(True, help="skip rows already in the CSV (same configuration, benchmark version "
                                            "and seed); --no-resume reruns them and replaces their rows"),
@@ -64,10 +68,13 @@ def run_cmd(
     policy_list = parse_names(policy, registry.POLICIES, "policy")
     seed_list = parse_seeds(seeds)
     check_device(device)
+    options = parse_options(shield_option, "--shield-option")
     try:
+        shield_configs = {sh: registry.shield_config(sh, **options) if options else None for sh in shield_list}
         configs = [runner.RunConfig.make(scene=s, shield=sh, policy=p, task=task, targets=targets, episodes=episodes,
                                          worlds=worlds, device=device, fidelity=fidelity,
-                                         judge_samples=judge_samples, episode_seconds=episode_seconds)
+                                         judge_samples=judge_samples, episode_seconds=episode_seconds,
+                                         shield_config=shield_configs[sh])
                    for s in scene_list for sh in shield_list for p in policy_list]
     except ValueError as err:
         fail(str(err))

@@ -22,13 +22,14 @@ def braking_stats(
     worlds: int = typer.Option(64, min=1, help="worlds run in parallel"),
     seed: int = typer.Option(0),
     device: str = typer.Option("cpu"),
-    certified: bool = typer.Option(False, help="also rows with the certified check (BrakingConfig.certified)"),
+    sampled: bool = typer.Option(False, help="also rows with the sampled check (certified=False) beside the default "
+                                             "certified one (BrakingConfig.certified)"),
     policy: str = typer.Option("random", help="the agent: random (uniform actions) or bang_bang (an adversary)"),
     judge_samples: int = typer.Option(24, min=1, help="setpoint poses judged per 0.1 s step"),
     out: Path = typer.Option(None, help="also write the figures to this JSON file"),
 ):
     """Random agents through the braking shield (Table 4.2), without it (Table 4.4) and with torque limits at
-    60 % (Table 4.5); with --certified also through the certified braking shield."""
+    60 % (Table 4.5); with --sampled also through the braking shield with the sampled check only."""
     from benchmark import random_agent
 
     if policy not in ("random", "bang_bang"):
@@ -40,8 +41,8 @@ def braking_stats(
                          "armar6": "5.4-5.6 %"}
     configs = [("braking", {}), ("kinematic", {}), ("braking", {"torque_scale": 0.6}),
                ("braking", {"torque_scale": 0.6, "torque_check": True})]
-    if certified:
-        configs.insert(1, ("braking", {"certified": True}))
+    if sampled:
+        configs.insert(1, ("braking", {"certified": False}))
     table = Table(title=f"{policy} agent, {episodes} episodes of 8 s per row (collisions judged on setpoints at "
                         f"{judge_samples} points per step)")
     for col in ("scene", "shield", "torque limit", "episodes with collision", "closest distance",
@@ -53,7 +54,7 @@ def braking_stats(
             for shield, opts in configs:
                 if "torque_scale" in opts and name != "one_iiwa":
                     continue  # Table 4.5 is run on one iiwa here (add scenes with --scenes to extend)
-                label = f"{name} {shield}" + (" certified" if opts.get("certified") else
+                label = f"{name} {shield}" + (" sampled" if opts.get("certified") is False else
                                               " torque" if opts else "")
                 task = progress.add_task(label, total=1)
                 stats = random_agent.run(name, shield, episodes=episodes, worlds=worlds, seed=seed, device=device,
@@ -64,7 +65,8 @@ def braking_stats(
                 torque = "-" if stats.torque_violation_rate is None else f"{stats.torque_violation_rate:.1%}"
                 limit = "100 %" if "torque_scale" not in opts else (
                     "60 %, checked" if opts.get("torque_check") else "60 %, unchecked")
-                shown = ("braking, certified" if opts.get("certified") else shield) if shield == "braking" \
+                shown = ("braking, sampled" if opts.get("certified") is False else "braking, certified") \
+                    if shield == "braking" \
                     else "none (kinematic only)"
                 table.add_row(name, shown, limit,
                               f"{stats.any_collision_rate:.1%}", f"{stats.closest_distance * 100:.2f} cm",

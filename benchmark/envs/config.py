@@ -34,7 +34,9 @@ class EnvConfig:
     measure_torque: bool | None = None  # torque metric; default: only under dynamic fidelity
     human_policy: str = "scripted"  # registry.HUMAN_POLICIES: what moves the human of the human scene
     # the judge: poses checked per decision step, at t = dt k / n, k = 1..n (the actual robot under dynamic
-    # fidelity, the setpoints under kinematic); 24 per 0.1 s is the thesis' 240 Hz (Table 4.2)
+    # fidelity, the setpoints under kinematic); 24 per 0.1 s is the thesis' 240 Hz (Table 4.2). Under dynamic
+    # fidelity a multiple of the simulator's 24 sub-steps judges the actual joint positions interpolated linearly
+    # between the simulated ones (a dense judge near contact, issue "braking guarantee")
     judge_samples: int = 24
 
     def __post_init__(self):
@@ -62,10 +64,11 @@ class EnvConfig:
         if isinstance(self.judge_samples, bool) or not (isinstance(self.judge_samples, int)
                                                          and self.judge_samples >= 1):
             raise ValueError(f"judge_samples must be a positive integer, got {self.judge_samples!r}")
-        if self.fidelity == "dynamic" and scenes.Scene.SUBSTEPS % self.judge_samples:
-            raise ValueError(f"judge_samples: under dynamic fidelity the actual robot is simulated at "
-                             f"{scenes.Scene.SUBSTEPS} sub-steps per decision; judge_samples must divide it, got "
-                             f"{self.judge_samples}")
+        sub = scenes.Scene.SUBSTEPS
+        if self.fidelity == "dynamic" and sub % self.judge_samples and self.judge_samples % sub:
+            raise ValueError(f"judge_samples: under dynamic fidelity the actual robot is simulated at {sub} "
+                             f"sub-steps per decision; judge_samples must divide it or be a multiple of it (the "
+                             f"actual positions between sub-steps interpolated linearly), got {self.judge_samples}")
         if self.shield_config is not None:
             expected = type(registry.SHIELDS[self.shield].default_config)
             if type(self.shield_config) is not expected:

@@ -184,11 +184,18 @@ class BatchedEnv:
             tracked = scene.track(qs, qds, qdds)
             # the torque the drives asked for: a clamped torque can never exceed the limit it was clamped to
             actual_q, torque, applied = tracked.q, tracked.requested, tracked.torque
+            self._track_deviation(actual_q, qs)
             judged = actual_q
-            if n != sub:
+            if n < sub:
                 judged = wp.empty((W, n, self.num_actions), dtype=wp.float32, device=self.device)
                 wp.launch(kernels.pick_substeps_kernel, dim=judged.shape, inputs=[actual_q, sub // n],
                           outputs=[judged], device=self.device)
+            elif n > sub:  # dense judge: linear between the simulated sub-steps
+                judged = wp.empty((W, n, self.num_actions), dtype=wp.float32, device=self.device)
+                wp.launch(kernels.densify_kernel, dim=judged.shape, inputs=[s.actual_q, actual_q, n // sub],
+                          outputs=[judged], device=self.device)
+            wp.launch(kernels.last_substep_kernel, dim=s.actual_q.shape, inputs=[actual_q], outputs=[s.actual_q],
+                      device=self.device)
         else:
             qs, qds, qdds = self.kinematic.interpolate(s.q, s.qd, s.qdd, decision.qdd_next, n)
             judged = qs
@@ -204,6 +211,15 @@ class BatchedEnv:
             else:
                 human_q = self.human.step(self.dt, action=self.human_action, samples=n)
         return {"judged_q": judged, "human_q": human_q, "torque": torque, "applied": applied, "samples": n}
+
+    def _track_deviation(self, actual_q: wp.array, set_q: wp.array):
+        """Dynamic fidelity: the episode's largest capsule displacement of the actual robot from its setpoints, at
+        every simulated sub-step (what the safety distance must cover for the setpoint guarantee to hold for the
+        actual robot: actual distance >= setpoint distance - both capsules' displacements)."""
+        a0, a1 = (wp.clone(x) for x in self.scene.capsule_positions(actual_q, include_moving=False))
+        s0, s1 = self.scene.capsule_positions(set_q, include_moving=False)
+        wp.launch(kernels.deviation_kernel, dim=a0.shape, inputs=[a0, a1, s0, s1],
+                  outputs=[self.state.tracking_deviation], device=self.device)
 
     def _judged_obstacles(self, samples: int) -> tuple | None:
         """The rigid moving obstacles at the judge's sample times of the step just simulated (their clock is
@@ -289,7 +305,8 @@ class BatchedEnv:
             reset = wp.array(mask.astype(np.int32), device=self.device)
             wp.launch(kernels.reset_worlds_kernel, dim=self.num_worlds, inputs=[reset, start],
                       outputs=[s.q, s.qd, s.qdd, s.steps, s.adjusted_count, s.torque_bad, s.saturated, s.kin_bad,
-                               s.closest, s.collided, s.term_sums], device=self.device)
+                               s.closest, s.collided, s.term_sums, s.actual_q, s.tracking_deviation],
+                      device=self.device)
             pending = pending[~self.shield.accepts_start(s.q, pending)]
             if pending.size == 0:
                 break
@@ -354,9 +371,10 @@ class BatchedEnv:
         """The metrics of the episodes that end in `worlds` (one read of each per-world counter). An episode is
         terminated by its first collision, so a terminated one collided at its last step."""
         s = self.state
-        counters = (s.closest, s.adjusted_count, s.collided, s.torque_bad, s.saturated, s.kin_bad, s.term_sums)
+        counters = (s.closest, s.adjusted_count, s.collided, s.torque_bad, s.saturated, s.kin_bad, s.term_sums,
+                    s.tracking_deviation)
         # no host transfer in the (usual) steps where no episode ends
-        closest, adjusted, collided, torque_bad, saturated, kin_bad, term_sums = (
+        closest, adjusted, collided, torque_bad, saturated, kin_bad, term_sums, deviation = (
             x.numpy()[worlds] if worlds.size else np.zeros((0,) + tuple(x.shape[1:])) for x in counters)
         n = steps[worlds].astype(np.float64) if worlds.size else np.zeros(0)
         seconds = n * self.dt
@@ -370,6 +388,8 @@ class BatchedEnv:
             and self.measure_torque else np.full(worlds.size, np.nan),
             time_until_collision=np.where(terminated[worlds] == 1, seconds, np.nan),
             kinematic_violation_rate=kin_bad / np.maximum(n, 1),
+            tracking_deviation=deviation.astype(np.float64) if self.scene.fidelity == "dynamic"
+            else np.full(worlds.size, np.nan),
             real_time_ratio=s.compute_seconds[worlds] / seconds,
             reward_terms={name: term_sums[:, i].astype(np.float64) for i, name in enumerate(self.reward_terms)})
 

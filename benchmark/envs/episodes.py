@@ -29,6 +29,8 @@ class Episode:
     kinematic_violation_rate: float
     real_time_ratio: float  # computation time / trajectory time, per world
     reward_terms: dict  # term name -> its sum over the episode (benchmark.envs.tasks)
+    # m: the largest displacement of a capsule of the actual robot from its setpoints (None: kinematic fidelity)
+    tracking_deviation: float | None = None
 
 
 @dataclasses.dataclass
@@ -53,6 +55,7 @@ class Episodes:
     kinematic_violation_rate: np.ndarray
     real_time_ratio: np.ndarray
     reward_terms: dict  # term name -> (n,) sums over each episode
+    tracking_deviation: np.ndarray  # m, NaN under kinematic fidelity
 
     @property
     def targets_per_second(self) -> np.ndarray:
@@ -83,7 +86,8 @@ class Episodes:
             time_until_collision=None if np.isnan(t) else float(t),
             kinematic_violation_rate=float(self.kinematic_violation_rate[i]),
             real_time_ratio=float(self.real_time_ratio[i]),
-            reward_terms={k: float(v[i]) for k, v in self.reward_terms.items()})
+            reward_terms={k: float(v[i]) for k, v in self.reward_terms.items()},
+            tracking_deviation=None if np.isnan(self.tracking_deviation[i]) else float(self.tracking_deviation[i]))
 
     def __iter__(self):
         return (self[i] for i in range(len(self)))

@@ -39,19 +39,60 @@ def pick_substeps_kernel(q: wp.array3d(dtype=wp.float32), every: int, out: wp.ar
 
 
 @wp.kernel
+def densify_kernel(start: wp.array2d(dtype=wp.float32), q: wp.array3d(dtype=wp.float32), per: int,
+                   out: wp.array3d(dtype=wp.float32)):
+    """Sample i of out (W, n * per, J), at t = dt (i + 1) / (n per): the positions q (W, n, J) at the sub-steps'
+    ends interpolated linearly, from `start` (W, J) at t = 0 (the previous step's last sub-step)."""
+    w, i, j = wp.tid()
+    k = i // per
+    f = float(i % per + 1) / float(per)
+    a = start[w, j]
+    if k >= 1:
+        a = q[w, k - 1, j]
+    b = q[w, k, j]
+    if i % per == per - 1:
+        out[w, i, j] = b  # the simulated pose itself, bit for bit
+    else:
+        out[w, i, j] = a + f * (b - a)
+
+
+@wp.kernel
+def last_substep_kernel(q: wp.array3d(dtype=wp.float32), out: wp.array2d(dtype=wp.float32)):
+    w, j = wp.tid()
+    out[w, j] = q[w, q.shape[1] - 1, j]
+
+
+@wp.kernel
+def deviation_kernel(p0: wp.array3d(dtype=wp.vec3), p1: wp.array3d(dtype=wp.vec3), s0: wp.array3d(dtype=wp.vec3),
+                     s1: wp.array3d(dtype=wp.vec3), deviation: wp.array(dtype=wp.float32)):
+    """Per world the largest displacement of a capsule of the actual robot (p0, p1: endpoints, (W, S, C)) from the
+    same capsule placed by the setpoints (s0, s1). A rigid motion displaces the points of a segment by an affine
+    function along it, so the endpoints' displacements bound every point's: the actual distance of a pair is at
+    least its setpoint distance minus both capsules' deviations (distances are 1-Lipschitz in the endpoints)."""
+    w, s, c = wp.tid()
+    d = wp.max(wp.length(p0[w, s, c] - s0[w, s, c]), wp.length(p1[w, s, c] - s1[w, s, c]))
+    if wp.isnan(d):
+        d = 1.0e3  # fail closed: an actual pose that is not a number is arbitrarily far from its setpoint
+    wp.atomic_max(deviation, w, d)
+
+
+@wp.kernel
 def reset_worlds_kernel(reset: wp.array(dtype=wp.int32), start: wp.array2d(dtype=wp.float32),
                         q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
                         qdd: wp.array2d(dtype=wp.float32), steps: wp.array(dtype=wp.int32),
                         adjusted: wp.array(dtype=wp.int32), torque_bad: wp.array(dtype=wp.int32),
                         saturated: wp.array(dtype=wp.int32), kin_bad: wp.array(dtype=wp.int32),
                         closest: wp.array2d(dtype=wp.float32),
-                        collided: wp.array2d(dtype=wp.int32), term_sums: wp.array2d(dtype=wp.float32)):
+                        collided: wp.array2d(dtype=wp.int32), term_sums: wp.array2d(dtype=wp.float32),
+                        actual_q: wp.array2d(dtype=wp.float32), tracking_deviation: wp.array(dtype=wp.float32)):
     """Worlds with reset[w] != 0 start a new episode at rest in pose start[w], with cleared counters."""
     w = wp.tid()
     if reset[w] == 0:
         return
+    tracking_deviation[w] = 0.0
     for j in range(q.shape[1]):
         q[w, j] = start[w, j]
+        actual_q[w, j] = start[w, j]
         qd[w, j] = 0.0
         qdd[w, j] = 0.0
     steps[w] = 0

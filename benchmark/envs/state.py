@@ -34,6 +34,10 @@ class EnvState:
     saturated: wp.array  # (W,) decision steps in which a drive saturated (dynamic fidelity)
     kin_bad: wp.array
     term_sums: wp.array
+    # dynamic fidelity: the actual joint positions at the end of the last step (W, J), and per episode the largest
+    # displacement of any capsule of the actual robot from where its setpoints put it (W,), m, at the sub-steps
+    actual_q: wp.array
+    tracking_deviation: wp.array
     # host bookkeeping
     goal_q: np.ndarray  # (W, K, J) the pose that put each target (an IK solution, for scripted agents)
     next_arm: np.ndarray  # (W,) the next arm of alternating targets
@@ -53,6 +57,7 @@ class EnvState:
                    steps=zeros(worlds, wp.int32), closest=zeros((worlds, 3)), adjusted_count=zeros(worlds, wp.int32),
                    collided=zeros((worlds, 3), wp.int32), torque_bad=zeros(worlds, wp.int32), saturated=zeros(worlds, wp.int32),
                    kin_bad=zeros(worlds, wp.int32), term_sums=zeros((worlds, terms)),
+                   actual_q=zeros((worlds, joints)), tracking_deviation=zeros(worlds),
                    goal_q=np.zeros((worlds, k, joints), np.float32), next_arm=np.zeros(worlds, np.int64),
                    reached_count=np.zeros((worlds, arms), np.int64), reward_sum=np.zeros(worlds),
                    compute_seconds=np.zeros(worlds))

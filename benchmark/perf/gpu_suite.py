@@ -72,10 +72,10 @@ def _braking(device, worlds, min_seconds, report):
     from benchmark.perf import braking
 
     for name in ("three_iiwas", "one_iiwa"):
-        rows = braking.run(name, worlds, device, min_seconds=min_seconds)
+        rows = braking.run(name, worlds, device, min_seconds=min_seconds, certified=False)  # the sampled check
         report[f"braking_{name}"] = [r.__dict__ for r in rows]
         for r in rows:
-            print(f"braking {name} W={r.worlds:>6}: {r.decisions_per_s:.3e} shielded decisions/s "
+            print(f"braking (sampled) {name} W={r.worlds:>6}: {r.decisions_per_s:.3e} shielded decisions/s "
                   f"({r.seconds_per_call * 1e3:.2f} ms per call, real-time ratio per world "
                   f"{r.real_time_ratio:.2e})", flush=True)
 
