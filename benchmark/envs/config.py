@@ -38,6 +38,9 @@ class EnvConfig:
     # fidelity a multiple of the simulator's 24 sub-steps judges the actual joint positions interpolated linearly
     # between the simulated ones (a dense judge near contact, issue "braking guarantee")
     judge_samples: int = 24
+    # what the reach reward measures the tips on: the actual robot (its positions at the step's end; the setpoints
+    # under kinematic fidelity) or the setpoints (Table 4.4 trains with both under dynamic fidelity)
+    reward_on: str = "actual"
 
     def __post_init__(self):
         import scenes
@@ -69,6 +72,8 @@ class EnvConfig:
             raise ValueError(f"judge_samples: under dynamic fidelity the actual robot is simulated at {sub} "
                              f"sub-steps per decision; judge_samples must divide it or be a multiple of it (the "
                              f"actual positions between sub-steps interpolated linearly), got {self.judge_samples}")
+        if self.reward_on not in ("actual", "setpoints"):
+            raise ValueError(f"unknown reward_on {self.reward_on!r}; valid: actual, setpoints")
         if self.shield_config is not None:
             expected = type(registry.SHIELDS[self.shield].default_config)
             if type(self.shield_config) is not expected:

@@ -255,7 +255,10 @@ class BatchedEnv:
             end = wp.empty((W, 1, self.num_actions), dtype=wp.float32, device=self.device)
             wp.launch(kernels.pick_substeps_kernel, dim=end.shape, inputs=[sim["judged_q"], sim["samples"]],
                       outputs=[end], device=self.device)
+            if self.config.reward_on == "setpoints":  # the new setpoints (equal to the actual pose, kinematic)
+                end = s.q.reshape((W, 1, self.num_actions))
             tips = self.scene.tip_positions(end).reshape((W, self.num_arms))
+            self._tips_now = tips
             wp.launch(tasks.reach_progress_kernel, dim=W,
                       inputs=[tips, s.target, s.target_arm, s.d_prev, s.d_init, tasks.REACH_RADIUS],
                       outputs=[reward, reached, reached_by, s.nearest, s.term_sums], device=self.device)
@@ -277,6 +280,19 @@ class BatchedEnv:
                           s.target if self.num_targets else self._no_targets, s.nearest, moving],
                   outputs=[self._obs], device=self.device)
         return self._obs
+
+    @property
+    def observation_layout(self) -> dict:
+        """What each observation column means, for checking that a trained policy fits this environment: the
+        scene, the controlled joints' names, and the blocks in column order as (name, size)."""
+        J = self.num_actions
+        blocks = [("q", J), ("qd", J), ("qdd", J)]
+        for k in range(self.num_targets):
+            blocks += [(f"target{k}", 3), (f"target{k}_offset", 3)]
+        if self.scene.moving is not None:
+            blocks.append(("moving", self.scene.moving.observation_size))
+        return {"scene": self.scene.name, "joints": list(self.scene.limits.names), "task": self.task,
+                "targets": self.targets_mode if self.num_targets else None, "blocks": blocks}
 
     def observe(self) -> wp.array:
         """The current observation (W, obs_size)."""
@@ -320,22 +336,28 @@ class BatchedEnv:
         s.compute_seconds[worlds] = 0.0
         if self.num_targets:
             s.next_arm[worlds] = 0
+            tips_now = scene.tip_positions(s.q).numpy()[:, 0]  # at rest: setpoints and actual robot agree
             for k in range(self.num_targets):
-                self._new_targets(worlds, k)
+                self._new_targets(worlds, k, tips_now)
 
     def _place_targets(self, reached: wp.array, reached_by: wp.array, terminated: np.ndarray):
         """Count the targets reached in this step (not in a terminating one) and place new ones there."""
         if not self.num_targets:
             return
         hit, by = reached.numpy(), reached_by.numpy()
+        tips_now = None
         for k in range(self.num_targets):
             worlds = np.nonzero((hit[:, k] == 1) & (terminated == 0))[0]
             if worlds.size:
                 np.add.at(self.state.reached_count, (worlds, by[worlds, k]), 1)
-                self._new_targets(worlds, k)
+                if tips_now is None:
+                    tips_now = self._tips_now.numpy()
+                self._new_targets(worlds, k, tips_now)
 
-    def _new_targets(self, worlds: np.ndarray, k: int):
-        """Target k of the given worlds: the tip of a random collision-free pose."""
+    def _new_targets(self, worlds: np.ndarray, k: int, tips_now: np.ndarray):
+        """Target k of the given worlds: the tip of a random collision-free pose. `tips_now` (W, T, 3): where the
+        tips are now (those the reward measures); the distances of eq. 4.10 and the nearest allowed tip (which the
+        observation's target offset is taken from) start from them, so the next observation is already current."""
         scene, s = self.scene, self.state
         pose = scene.sample_poses(worlds=worlds, seed=int(self.rng.integers(2**31)))
         tips = scene.tip_positions(pose).numpy()[:, 0]  # (W, T, 3)
@@ -354,17 +376,20 @@ class BatchedEnv:
         s.goal_q[worlds, k] = pose.numpy()[worlds]
         s.target.assign(target)
         s.target_arm.assign(arm)
-        # distances to the new targets from the current tips
-        now = scene.tip_positions(s.q).numpy()[:, 0]
+        # distances to the new targets from the current tips, and the nearest allowed tip
         allowed = np.ones((worlds.size, self.num_arms), bool)
         if self.targets_mode != "single":
             allowed = np.arange(self.num_arms)[None] == arm[worlds, k][:, None]
-        d = np.linalg.norm(now[worlds] - target[worlds, k][:, None], axis=-1)
-        d = np.where(allowed, d, np.inf).min(axis=1)
+        d = np.linalg.norm(tips_now[worlds] - target[worlds, k][:, None], axis=-1)
+        d = np.where(allowed, d, np.inf)
+        best = d.argmin(axis=1)
         for buf in (s.d_prev, s.d_init):
             arr = buf.numpy()
-            arr[worlds, k] = d
+            arr[worlds, k] = d[np.arange(worlds.size), best]
             buf.assign(arr)
+        nearest = s.nearest.numpy()
+        nearest[worlds, k] = tips_now[worlds, best]
+        s.nearest.assign(nearest)
 
     # ------------------------------------------------------------------------------------------------------
     def _episodes(self, worlds: np.ndarray, steps: np.ndarray | None, terminated: np.ndarray) -> Episodes:
