@@ -38,12 +38,28 @@ SHIELDS: dict[str, ShieldEntry] = {
     "penalty_hard": ShieldEntry(HardPenalty, ShieldConfig()),
 }
 
-POLICIES = ("random", "scripted_reach", "bang_bang")  # benchmark.agents.make_policy
+POLICIES = ("random", "scripted_reach", "bang_bang")  # benchmark.agents.make_policy; and "ppo:PATH" (trained)
+TRAINED_POLICY_PREFIX = "ppo:"  # a policy file exported by `shieldbench train` (benchmark.training.policy_file)
 TASKS = ("reach", "velocity")  # benchmark.envs.tasks
 TARGET_MODES = ("single", "alternating", "simultaneous")
 PENALTIES = (None, "soft", "hard")
 FIDELITIES = ("kinematic", "dynamic")  # scenes.FIDELITIES
 HUMAN_POLICIES = ("scripted",)  # benchmark.agents.human
+
+
+def check_policy(name: str) -> str:
+    """A built-in policy name, or "ppo:PATH" of an existing file; else a ValueError that lists the valid ones."""
+    if isinstance(name, str) and name.startswith(TRAINED_POLICY_PREFIX):
+        from pathlib import Path
+
+        path = Path(name[len(TRAINED_POLICY_PREFIX):])
+        if not path.is_file():
+            raise ValueError(f"policy {name!r}: no policy file {path}")
+        return name
+    if name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r}; valid policies: {', '.join(POLICIES)}, ppo:PATH (a trained "
+                         "policy file)")
+    return name
 
 
 def _check(name: str, valid, what: str) -> None:

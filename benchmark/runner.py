@@ -66,8 +66,7 @@ class RunConfig:
     episodes: int = 100
 
     def __post_init__(self):
-        if self.policy not in registry.POLICIES:
-            raise ValueError(f"unknown policy {self.policy!r}; valid policies: {', '.join(registry.POLICIES)}")
+        registry.check_policy(self.policy)
         if isinstance(self.episodes, bool) or not (isinstance(self.episodes, int) and self.episodes >= 1):
             raise ValueError(f"episodes must be a positive integer, got {self.episodes!r}")
 
@@ -93,6 +92,10 @@ class RunConfig:
     def hash(self) -> str:
         """Everything that decides the metrics except the seed."""
         identity = {"env": self.env.identity(), "policy": self.policy, "episodes": self.episodes}
+        if self.policy.startswith(registry.TRAINED_POLICY_PREFIX):  # the trained weights, not only the file name
+            from benchmark.agents.ppo import file_digest, policy_path
+
+            identity["policy_file_sha1"] = file_digest(policy_path(self.policy))
         return hashlib.sha1(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:12]
 
 
@@ -200,6 +203,7 @@ _HASH = re.compile(r"[0-9a-f]{12}")
 _COMMIT = re.compile(r"[0-9a-f]{4,40}|unknown")
 _VERSION = re.compile(r"[0-9A-Za-z][0-9A-Za-z.+_-]{0,63}")  # a package version (PEP 440) or "unknown"
 _DEVICE = re.compile(r"cpu|cuda(?::[0-9]{1,3})?")
+_TRAINED_POLICY = re.compile(r"ppo:[0-9A-Za-z._/+-]{1,200}")
 _SHIELD_CONFIG = re.compile(r"default|[a-z_][a-z0-9_]*=[0-9A-Za-z.+'_-]{1,40}(?:;[a-z_][a-z0-9_]*=[0-9A-Za-z.+'_-]{1,40})*")
 _DATE = re.compile(r"[0-9]{4}-[0-9]{2}-[0-9]{2}T[0-9]{2}:[0-9]{2}:[0-9]{2}(?:\.[0-9]+)?[+-][0-9]{2}:[0-9]{2}")
 
@@ -246,6 +250,12 @@ def _pattern(regex: re.Pattern, what: str):
     return parse
 
 
+def _policy_name(text: str) -> str:
+    if text in registry.POLICIES or _TRAINED_POLICY.fullmatch(text):
+        return text
+    raise _Bad("unknown policy (a built-in one or ppo:PATH)")
+
+
 def _per_arm(text: str) -> str:
     parts = text.split(";")
     if not all(_FLOAT.fullmatch(p) and math.isfinite(float(p)) and float(p) >= 0 for p in parts):
@@ -280,7 +290,7 @@ def _parsers() -> dict:
         "closest_distance_min": distance, "tracking_deviation": _number(0.0, nan=True, what="a distance >= 0"),
         "scene": _name(scenes.names(), "scene"), "task": _name(registry.TASKS, "task"),
         "targets": _name(registry.TARGET_MODES, "target mode"), "shield": _name(registry.SHIELDS, "shield"),
-        "policy": _name(registry.POLICIES, "policy"), "seed": _int(0), "episodes": _int(1),
+        "policy": _policy_name, "seed": _int(0), "episodes": _int(1),
         "fidelity": _name(registry.FIDELITIES, "fidelity"), "judged_on": _name(("actual", "setpoints"), "judge"),
         "judge_samples": _int(1), "targets_per_second": _number(0.0, what="a non-negative number"),
         "targets_per_second_per_arm": _per_arm, "closest_distance": distance, "closest_self": distance,

@@ -168,14 +168,15 @@ def test_pettingzoo_parallel_api():
 def test_rsl_rl_ppo_learns_velocity_maximisation():
     from rsl_rl.runners import OnPolicyRunner
 
-    from benchmark.envs.rsl import RslVecEnv, ppo_config
+    from benchmark.envs.rsl import RslVecEnv
+    from benchmark.training import TrainConfig
 
     torch.manual_seed(0)
     env = make_env("one_iiwa", task="velocity", shield="kinematic", num_worlds=64, seed=0,
                           episode_seconds=5.0)
     venv = RslVecEnv(env)
     with contextlib.redirect_stdout(io.StringIO()):
-        runner = OnPolicyRunner(venv, ppo_config(), log_dir=None, device="cpu")
+        runner = OnPolicyRunner(venv, TrainConfig(env=env.config).ppo(), log_dir=None, device="cpu")
     curve = []
     for _ in range(15):
         with contextlib.redirect_stdout(io.StringIO()):

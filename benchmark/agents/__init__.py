@@ -5,25 +5,28 @@
 - `BangBangPolicy` (adversarial.py): actions at +-1 with random sign flips (15 % per step), an adversary for
   the braking shield's certified check;
 - `HumanReachAgent` (human.py): what moves the human of the human scene.
-Trained policies (rsl-rl checkpoints) are torch modules with the same call signature.
+- `PPOPolicy` (ppo.py): a policy trained by `shieldbench train`, from its exported file ("ppo:PATH").
 """
 
 from benchmark.agents.adversarial import BangBangPolicy
 from benchmark.agents.human import HumanReachAgent
 from benchmark.agents.random import RandomPolicy
 from benchmark.agents.scripted import ScriptedReach, arm_joints
-from benchmark.registry import POLICIES
+from benchmark.registry import POLICIES, check_policy
 
 
 def make_policy(name: str, env, seed: int = 0):
-    """The task policy `name` (one of `benchmark.registry.POLICIES`) for a batched environment."""
+    """The task policy `name` (one of `benchmark.registry.POLICIES`, or "ppo:PATH") for a batched environment."""
     if name == "random":
         return RandomPolicy(env.num_actions, seed)
     if name == "bang_bang":
         return BangBangPolicy(env.num_actions, seed)
     if name == "scripted_reach":
         return ScriptedReach(env)
-    raise ValueError(f"unknown policy {name!r}; valid policies: {', '.join(POLICIES)}")
+    check_policy(name)  # a clear error for unknown names and missing files
+    from benchmark.agents.ppo import PPOPolicy, policy_path
+
+    return PPOPolicy(policy_path(name), env)
 
 
 __all__ = [

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from benchmark.cli import perf, run, scenes, stats
+from benchmark.cli import perf, run, scenes, stats, train
 
 app = typer.Typer(add_completion=False, no_args_is_help=False, invoke_without_command=True,
                   help="Benchmark suite for robot safety shields (Newton + Warp). Without a command: the default "
@@ -15,5 +15,6 @@ app.add_typer(perf.perf_app, name="perf")
 run.register(app)
 scenes.register(app)
 stats.register(app)
+train.register(app, perf.perf_app)
 
 __all__ = ["app"]

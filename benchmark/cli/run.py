@@ -38,7 +38,7 @@ def register(app: typer.Typer):
 def run_cmd(
     scene: str = typer.Option(SUITE_SCENES, help="comma-separated scenes"),
     shield: str = typer.Option(SUITE_SHIELDS, help="comma-separated shields"),
-    policy: str = typer.Option(SUITE_POLICIES, help="comma-separated policies: random, scripted_reach, bang_bang"),
+    policy: str = typer.Option(SUITE_POLICIES, help="comma-separated policies: random, scripted_reach, bang_bang, or ppo:PATH (a trained policy file)"),
     task: str = typer.Option("reach", help="reach or velocity"),
     targets: str = typer.Option("single", help="single, alternating or simultaneous"),
     episodes: int = typer.Option(100, min=1, help="episodes per row"),
@@ -65,7 +65,14 @@ def run_cmd(
 
     scene_list = parse_names(scene, scenes.names(), "scene")
     shield_list = parse_names(shield, registry.SHIELDS, "shield")
-    policy_list = parse_names(policy, registry.POLICIES, "policy")
+    policy_list = [p for p in policy.split(",") if p]
+    try:
+        for p in policy_list:
+            registry.check_policy(p)
+    except ValueError as err:
+        fail(f"--policy: {err}")
+    if not policy_list:
+        fail("--policy: no policy given")
     seed_list = parse_seeds(seeds)
     check_device(device)
     options = parse_options(shield_option, "--shield-option")

@@ -24,6 +24,7 @@ actual robot (self, static or moving) or after `episode_seconds`. In the human s
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -90,6 +91,7 @@ class BatchedEnv:
         self._no_targets = wp.zeros((self.num_worlds, 0), dtype=wp.vec3, device=self.device)
         self._no_moving_obs = wp.zeros((self.num_worlds, 0), dtype=wp.float32, device=self.device)
         self._finished: list[Episodes] = []
+        self.keep_finished = True  # `finished` keeps every episode; long training runs turn this off
         self._obs = wp.zeros((self.num_worlds, self.observation_size), dtype=wp.float32, device=self.device)
         self.reset()
 
@@ -158,7 +160,7 @@ class BatchedEnv:
         steps = self.state.steps.numpy() if done.any() else None  # only episodes that end need their length
         self.state.compute_seconds += (time.perf_counter() - start) / self.num_worlds
         episodes = self._episodes(np.nonzero(done)[0], steps, term)
-        if len(episodes):
+        if len(episodes) and self.keep_finished:
             self._finished.append(episodes)
         self._reset_idx(np.nonzero(done)[0])
         obs = self._get_observations()
@@ -417,6 +419,38 @@ class BatchedEnv:
             else np.full(worlds.size, np.nan),
             real_time_ratio=s.compute_seconds[worlds] / seconds,
             reward_terms={name: term_sums[:, i].astype(np.float64) for i, name in enumerate(self.reward_terms)})
+
+    def snapshot(self) -> dict:
+        """The environment's whole state as host arrays (every per-world buffer, the random generator), so that a
+        `restore` continues exactly where this one stands: a training run resumed from a checkpoint takes the same
+        next steps as one that was never interrupted. Static scenes under kinematic fidelity only (the moving
+        obstacles' and the simulator's internal state are not captured): elsewhere a ValueError."""
+        if self.scene.moving is not None or self.scene.fidelity != "kinematic":
+            raise ValueError(f"{self.scene.name} ({self.scene.fidelity} fidelity): only static scenes under kinematic "
+                             "fidelity can be snapshot (moving obstacles and the simulator keep state of their own)")
+        arrays = {}
+        for field in dataclasses.fields(self.state):
+            value = getattr(self.state, field.name)
+            arrays[field.name] = value.numpy().copy() if isinstance(value, wp.array) else np.array(value, copy=True)
+        return {"state": arrays, "rng": self.rng.bit_generator.state, "config_hash": self.config.hash(),
+                "num_worlds": self.num_worlds}
+
+    def restore(self, snapshot: dict) -> wp.array:
+        """Put the state of `snapshot` (from `snapshot()` of an environment of the same config) back; returns the
+        observation."""
+        if snapshot.get("config_hash") != self.config.hash() or snapshot.get("num_worlds") != self.num_worlds:
+            raise ValueError("snapshot: taken from an environment of another configuration (config hash "
+                             f"{snapshot.get('config_hash')}, this one {self.config.hash()})")
+        self.snapshot()  # the same check of what can be restored
+        for name, value in snapshot["state"].items():
+            current = getattr(self.state, name)
+            if isinstance(current, wp.array):
+                current.assign(value)
+            else:
+                current[...] = value
+        self.rng.bit_generator.state = snapshot["rng"]
+        self.scene.reset_robots(self.state.q)
+        return self._get_observations()
 
     @property
     def finished(self) -> list[Episode]:

@@ -1,0 +1,136 @@
+"""`shieldbench train` (PPO with rsl-rl behind a shield) and `shieldbench perf train` (env steps/s with updates)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from benchmark.cli.common import check_device, check_scene, console, fail, parse_ints, parse_options
+
+# rsl-rl prints a block per iteration to stdout, which the trainer sends to RUN/train.log: the bar goes to stderr
+_bar_console = Console(file=sys.stderr, width=None if Console(file=sys.stderr).is_terminal else 120)
+
+
+def register(app: typer.Typer, perf_app: typer.Typer):
+    app.command("train")(train_cmd)
+    perf_app.command("train")(perf_train)
+
+
+def _env_config(scene, task, targets, shield, shield_option, penalty, worlds, device, seed, fidelity, reward_on,
+                judge_samples, episode_seconds):
+    from benchmark import registry
+    from benchmark.envs import EnvConfig
+
+    check_scene(scene)
+    check_device(device)
+    options = parse_options(shield_option, "--shield-option")
+    try:
+        shield_config = registry.shield_config(shield, **options) if options else None
+        return EnvConfig(scene=scene, task=task, targets=targets, shield=shield, shield_config=shield_config,
+                         penalty=penalty, num_worlds=worlds, device=device, seed=seed, fidelity=fidelity,
+                         reward_on=reward_on, judge_samples=judge_samples, episode_seconds=episode_seconds)
+    except ValueError as err:
+        fail(str(err))
+
+
+def train_cmd(
+    scene: str = typer.Option("one_iiwa", help="scene name"),
+    task: str = typer.Option("reach", help="reach or velocity"),
+    targets: str = typer.Option("single", help="single, alternating or simultaneous"),
+    shield: str = typer.Option("braking", help="the shield the agent learns behind"),
+    shield_option: list[str] = typer.Option([], "--shield-option", help="NAME=VALUE of the shield's config"),
+    penalty: str = typer.Option(None, help="soft or hard: the penalty baselines of Table 3.1 (default: none)"),
+    worlds: int = typer.Option(512, min=1, help="worlds trained in parallel"),
+    device: str = typer.Option("cpu", help="cpu or cuda (Warp and torch)"),
+    seed: int = typer.Option(0, min=0, help="seed of the environment, the policy's initialisation and its noise"),
+    fidelity: str = typer.Option("kinematic", help="kinematic or dynamic (the actual robot tracked in Newton)"),
+    reward_on: str = typer.Option("actual", help="actual or setpoints: the tips the reach reward measures"),
+    judge_samples: int = typer.Option(24, help="poses the judge checks per step (collisions end episodes)"),
+    episode_seconds: float = typer.Option(8.0, help="episode length (s)"),
+    iterations: int = typer.Option(300, min=1, help="PPO iterations in total"),
+    steps_per_iteration: int = typer.Option(24, min=1, help="env steps per world and iteration"),
+    learning_rate: float = typer.Option(1e-3, help="initial learning rate (adaptive schedule)"),
+    entropy_coef: float = typer.Option(0.005, help="entropy bonus"),
+    save_every: int = typer.Option(25, min=1, help="iterations between checkpoints"),
+    out: Path = typer.Option(None, help="the run directory (default runs/<scene>-<targets>-<shield>-s<seed>)"),
+    resume: bool = typer.Option(False, help="continue the run in --out from its latest checkpoint"),
+):
+    """Train a PPO task agent (rsl-rl's OnPolicyRunner) behind a shield: TensorBoard logs, checkpoints, resume,
+    and the exported policy RUN/policy.pt (use it as --policy ppo:RUN/policy.pt)."""
+    from benchmark.training import TrainConfig, train
+
+    env = _env_config(scene, task, targets, shield, shield_option, penalty, worlds, device, seed, fidelity,
+                      reward_on, judge_samples, episode_seconds)
+    try:
+        cfg = TrainConfig(env=env, iterations=iterations, steps_per_iteration=steps_per_iteration,
+                          learning_rate=learning_rate, entropy_coef=entropy_coef, save_every=save_every)
+    except ValueError as err:
+        fail(str(err))
+    out = out or Path("runs") / f"{scene}-{targets if task == 'reach' else task}-{shield}-s{seed}"
+    columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total} it"),
+               TextColumn("{task.fields[info]}"), TimeElapsedColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=_bar_console) as bar:
+        task_id = bar.add_task(f"train {scene} {shield}", total=iterations, info="")
+
+        def progress(done, total, r):
+            rate = r["env_steps"] / max(r["wall_clock_s"], 1e-9)
+            info = f"{r['env_steps']:.2e} steps, {rate:.2e} steps/s, reward {r['mean_reward']:+.4f}"
+            if "targets_per_second" in r:
+                info += f", {r['targets_per_second']:.2f} targets/s, collisions {r['collision']:.1%}"
+            bar.update(task_id, completed=done, total=total, info=info)
+
+        try:
+            result = train(cfg, out, resume=resume, progress=progress)
+        except ValueError as err:
+            fail(str(err))
+    console.print(f"{result.iterations} iterations, {result.env_steps:.3e} env steps in {result.wall_clock_s:.0f} s; "
+                  f"policy: {result.policy} (--policy ppo:{result.policy}); TensorBoard: {out / 'tensorboard'}",
+                  markup=False, highlight=False)
+
+
+def perf_train(
+    scene: str = typer.Option("one_iiwa", help="scene name"),
+    shield: str = typer.Option("braking", help="shield"),
+    worlds: str = typer.Option("1,1024,4096,16384", help="comma-separated world counts"),
+    device: str = typer.Option("cpu", help="Warp and torch device"),
+    iterations: int = typer.Option(3, min=1, help="timed PPO iterations per world count (after one warm-up)"),
+    fidelity: str = typer.Option("kinematic", help="kinematic or dynamic"),
+    out: Path = typer.Option(None, help="also write the figures to this JSON file"),
+):
+    """Training throughput: env steps per second including PPO updates (rsl-rl), per world count."""
+    import json
+    import tempfile
+
+    from rich.table import Table
+
+    from benchmark import machine
+    from benchmark.training import TrainConfig, train
+
+    rows = []
+    for w in parse_ints(worlds):
+        env = _env_config(scene, "reach", "single", shield, [], None, w, device, 0, fidelity, "actual", 24, 8.0)
+        cfg = TrainConfig(env=env, iterations=1 + iterations, save_every=10**6)
+        with tempfile.TemporaryDirectory() as tmp:
+            stamps = []
+            train(cfg, Path(tmp), progress=lambda d, n, r: stamps.append(time.perf_counter()))
+        # timed: the iterations after the first (which compiles kernels and allocates)
+        seconds = stamps[-1] - stamps[0]
+        steps = iterations * cfg.env_steps_per_iteration
+        rows.append({"worlds": w, "env_steps_per_s": steps / seconds, "seconds_per_iteration": seconds / iterations})
+    where = machine.describe(device)
+    table = Table(title=f"PPO training throughput, {scene}, {shield} shield, {fidelity} fidelity, updates "
+                        f"included\n{where}")
+    for col in ("worlds", "env steps/s", "s per iteration"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(str(r["worlds"]), f"{r['env_steps_per_s']:.3e}", f"{r['seconds_per_iteration']:.3f}")
+    console.print(table)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"scene": scene, "shield": shield, "device": device, "fidelity": fidelity,
+                                   "machine": where, "rows": rows}, indent=1) + "\n")

@@ -1,0 +1,82 @@
+"""`TrainConfig`: everything that defines a training run (the environment, PPO, the budget), as one dataclass that
+is saved beside the checkpoints and read back to resume."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from benchmark import registry
+from benchmark.envs.config import EnvConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    env: EnvConfig
+    iterations: int = 300  # PPO iterations (each: steps_per_iteration env steps in every world, then updates)
+    steps_per_iteration: int = 24  # rsl-rl's num_steps_per_env
+    hidden: tuple = (128, 128)  # actor and critic MLP widths
+    learning_rate: float = 1e-3  # initial; the adaptive schedule keeps the KL near desired_kl
+    entropy_coef: float = 0.005
+    init_std: float = 0.8  # initial action noise (actions are clipped to [-1, 1])
+    learning_epochs: int = 5
+    mini_batches: int = 4
+    gamma: float = 0.99
+    desired_kl: float = 0.01
+    save_every: int = 25  # iterations between checkpoints
+
+    def __post_init__(self):
+        for name in ("iterations", "steps_per_iteration", "learning_epochs", "mini_batches", "save_every"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        for name in ("learning_rate", "init_std", "desired_kl"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if not (isinstance(self.entropy_coef, (int, float)) and math.isfinite(self.entropy_coef)
+                and self.entropy_coef >= 0):
+            raise ValueError(f"entropy_coef must be a number >= 0, got {self.entropy_coef!r}")
+        if not (0 < self.gamma <= 1):
+            raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
+        if not self.hidden or not all(isinstance(h, int) and h >= 1 for h in self.hidden):
+            raise ValueError(f"hidden must be positive layer widths, got {self.hidden!r}")
+
+    @property
+    def env_steps_per_iteration(self) -> int:
+        return self.steps_per_iteration * self.env.num_worlds
+
+    def ppo(self) -> dict:
+        """The OnPolicyRunner configuration (rsl-rl 5.x/6.x layout)."""
+        hidden = list(self.hidden)
+        return {
+            "num_steps_per_env": self.steps_per_iteration,
+            "save_interval": 10**9,  # checkpoints are written by benchmark.training.trainer (with the env state)
+            "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
+            "algorithm": {"class_name": "PPO", "learning_rate": self.learning_rate,
+                          "num_learning_epochs": self.learning_epochs, "num_mini_batches": self.mini_batches,
+                          "gamma": self.gamma, "lam": 0.95, "entropy_coef": self.entropy_coef,
+                          "desired_kl": self.desired_kl, "schedule": "adaptive"},
+            "actor": {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu", "obs_normalization": True,
+                      "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std}},
+            "critic": {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu",
+                       "obs_normalization": True},
+        }
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["hidden"] = list(self.hidden)
+        env = dataclasses.asdict(self.env)
+        env["shield_config"] = dataclasses.asdict(self.env.resolved_shield_config)
+        d["env"] = env
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainConfig:
+        d = dict(d)
+        env = dict(d.pop("env"))
+        shield_config = env.pop("shield_config", None)
+        if shield_config is not None:
+            shield_config = registry.shield_config(env["shield"], **shield_config)
+        d["hidden"] = tuple(d["hidden"])
+        return cls(env=EnvConfig(**env, shield_config=shield_config), **d)

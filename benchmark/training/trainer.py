@@ -1,0 +1,217 @@
+"""`train`: PPO (rsl-rl's `OnPolicyRunner`) on a batched environment behind a shield, into a run directory:
+
+    RUN/config.json        the TrainConfig, and provenance (commit, versions, device, seed, start time)
+    RUN/tensorboard/       rsl-rl's TensorBoard writer (losses, /episode/... metrics, steps/s); its text log in
+    RUN/train.log          (rsl-rl prints a block per iteration; the console shows a progress bar instead)
+    RUN/checkpoints/       model_<it>.pt every `save_every` iterations and at the end: the runner's state (actor,
+                           critic, optimiser, iteration) plus the environment's snapshot and the random generators,
+                           so that `resume` continues exactly (static scenes, kinematic fidelity; elsewhere the
+                           episodes restart from new starts)
+    RUN/policy.pt          the exported policy (benchmark.training.policy_file), rewritten at every checkpoint
+    RUN/progress.json      per iteration: env steps, wall-clock, mean reward and episode metrics
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime
+import json
+import random
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from benchmark.training.config import TrainConfig
+
+
+@dataclasses.dataclass
+class TrainResult:
+    run_dir: Path
+    policy: Path
+    iterations: int  # completed iterations in total (including those before a resume)
+    env_steps: int
+    wall_clock_s: float  # training time in total (including before a resume)
+    last: dict  # the last iteration's record (progress.json)
+
+
+def _seed_everything(seed: int):
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def _rng_states() -> dict:
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate(),
+            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None}
+
+
+def _set_rng_states(states: dict):
+    torch.set_rng_state(states["torch"])
+    np.random.set_state(states["numpy"])
+    random.setstate(states["python"])
+    if states.get("cuda") is not None and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(states["cuda"])
+
+
+def _provenance(cfg: TrainConfig) -> dict:
+    from benchmark import machine, runner
+
+    prov = runner._provenance()
+    import rsl_rl  # noqa: F401  (its version)
+    from importlib.metadata import version
+
+    return prov | {"device": cfg.env.device, "machine": machine.describe(cfg.env.device),
+                   "torch": torch.__version__, "rsl_rl": version("rsl-rl-lib"), "warp": version("warp-lang"),
+                   "seed": cfg.env.seed,
+                   "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+
+
+def latest_checkpoint(run_dir: Path) -> Path | None:
+    ckpts = sorted(Path(run_dir, "checkpoints").glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
+    return ckpts[-1] if ckpts else None
+
+
+def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress=None,
+          iterations: int | None = None) -> TrainResult:
+    """Train (or, with `resume`, continue the run in `run_dir` from its latest checkpoint, with the config saved
+    there) until `cfg.iterations` iterations are done in total (or `iterations` more, if given).
+
+    progress(done, total, record): called after every iteration with the iteration's record."""
+    from benchmark.envs import make_env
+    from benchmark.envs.rsl import RslVecEnv
+    from benchmark.training import policy_file
+
+    run_dir = Path(run_dir)
+    config_path = run_dir / "config.json"
+    checkpoint = None
+    if resume:
+        if not config_path.is_file():
+            raise ValueError(f"--resume: {run_dir} holds no training run (no config.json)")
+        saved = json.loads(config_path.read_text())
+        saved_cfg = TrainConfig.from_dict(saved["config"])
+        if cfg is not None:
+            mine, theirs = cfg.to_dict(), saved_cfg.to_dict()
+            changed = sorted(k for k in mine if k != "iterations" and mine[k] != theirs[k])
+            if changed:
+                raise ValueError(f"--resume: {run_dir} was trained with another {', '.join(changed)}; resume it "
+                                 "with its options (only the number of iterations may grow) or train into a new --out")
+            saved_cfg = dataclasses.replace(saved_cfg, iterations=cfg.iterations)
+        cfg = saved_cfg
+        provenance = saved["provenance"]
+        checkpoint = latest_checkpoint(run_dir)
+        if checkpoint is None:
+            raise ValueError(f"--resume: {run_dir} has no checkpoint yet")
+    else:
+        if config_path.exists():
+            raise ValueError(f"{run_dir} already holds a training run: --resume it or choose a new --out")
+        provenance = _provenance(cfg)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        _write_json(config_path, {"config": cfg.to_dict(), "provenance": provenance})
+
+    _seed_everything(cfg.env.seed)
+    env = make_env(cfg.env)
+    env.keep_finished = False
+    venv = RslVecEnv(env)
+    _Runner = _runner_class()
+    log = open(run_dir / "train.log", "a")
+    with contextlib.redirect_stdout(log):
+        runner = _Runner(venv, cfg.ppo(), log_dir=str(run_dir / "tensorboard"), device=venv.device)
+    records = _read_records(run_dir)
+    wall_before = 0.0
+    if checkpoint is not None:
+        infos = runner.load(str(checkpoint), map_location=venv.device)
+        exact = infos.get("env") is not None
+        if exact:
+            venv.restored(env.restore(infos["env"]))
+        _set_rng_states(infos["rng"])
+        wall_before = float(infos["wall_clock_s"])
+        done_before = runner.current_learning_iteration + 1
+        records = [r for r in records if r["iteration"] < done_before]
+    else:
+        done_before = 0
+    target = cfg.iterations if iterations is None else done_before + int(iterations)
+    if target <= done_before:
+        raise ValueError(f"{run_dir}: {done_before} iterations done already (target {target})")
+
+    header = {"observation_layout": env.observation_layout, "env": cfg.to_dict()["env"], "train": cfg.to_dict(),
+              "provenance": provenance, "obs_size": env.observation_size, "num_actions": env.num_actions,
+              "dt": env.dt}
+    started = time.perf_counter()
+    state = {"last": None}
+
+    def snapshot():
+        try:
+            return env.snapshot()
+        except ValueError:
+            return None  # moving obstacles or dynamic fidelity: a resume restarts the episodes
+
+    def save(it: int, wall: float):
+        path = run_dir / "checkpoints" / f"model_{it}.pt"
+        path.parent.mkdir(exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        runner.save(str(tmp), infos={"env": snapshot(), "rng": _rng_states(), "wall_clock_s": wall,
+                                     "env_steps": (it + 1) * cfg.env_steps_per_iteration})
+        tmp.replace(path)
+        meta = header | {"iterations": it + 1, "env_steps": (it + 1) * cfg.env_steps_per_iteration,
+                         "wall_clock_s": wall}
+        policy_file.export(runner.alg.get_policy(), run_dir / "policy.pt", meta)
+
+    def on_iteration(r, it, loss_dict, stats_dict):
+        wall = wall_before + time.perf_counter() - started
+        record = {"iteration": it, "env_steps": (it + 1) * cfg.env_steps_per_iteration, "wall_clock_s": wall,
+                  "mean_reward": venv.pop_mean_reward(), "episodes_ended": venv.episodes_ended,
+                  **{k.removeprefix("/episode/"): v for k, v in venv.episode_stats.items()}}
+        records.append(record)
+        state["last"] = record
+        if (it + 1) % cfg.save_every == 0 or it + 1 == target:
+            save(it, wall)
+            _write_json(run_dir / "progress.json", records)
+        if progress is not None:
+            progress(it + 1, target, record)
+
+    runner.iteration_callbacks.append(on_iteration)
+    with contextlib.redirect_stdout(log):
+        try:
+            runner.learn(target - done_before)
+        finally:
+            log.flush()
+    log.close()
+    last = state["last"]
+    return TrainResult(run_dir=run_dir, policy=run_dir / "policy.pt", iterations=target,
+                       env_steps=target * cfg.env_steps_per_iteration, wall_clock_s=last["wall_clock_s"], last=last)
+
+
+def _runner_class():
+    from rsl_rl.runners import OnPolicyRunner
+
+    class Runner(OnPolicyRunner):
+        """rsl-rl's runner; its own model saves (at iteration 0 and at the end, without the environment's state)
+        are left out: `train` writes the checkpoints."""
+
+        def save(self, path: str, infos: dict | None = None) -> None:
+            if infos is not None:
+                super().save(path, infos)
+
+    return Runner
+
+
+def _read_records(run_dir: Path) -> list:
+    path = run_dir / "progress.json"
+    return json.loads(path.read_text()) if path.is_file() else []
+
+
+def _write_json(path: Path, data):
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, default=_jsonable) + "\n")
+    tmp.replace(path)
+
+
+def _jsonable(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
