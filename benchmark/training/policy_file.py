@@ -5,7 +5,9 @@ config, PPO config, provenance). It loads without rsl-rl, and refuses an environ
 
 from __future__ import annotations
 
+import copy
 import json
+import warnings
 from pathlib import Path
 
 import torch
@@ -19,10 +21,14 @@ def export(actor, path: Path, header: dict) -> Path:
     """Write the rsl-rl actor (`MLPModel`) to `path` with `header` (what `load` returns as its second value)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    module = torch.jit.script(actor.as_jit().to("cpu").eval())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        module = torch.jit.script(copy.deepcopy(actor).to("cpu").as_jit().eval())
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, **header}
     tmp = path.with_name(path.name + ".tmp")
-    torch.jit.save(module, str(tmp), _extra_files={HEADER: json.dumps(meta, sort_keys=True)})
+    with warnings.catch_warnings():  # TorchScript is deprecated in torch 2.13 but loads everywhere without rsl-rl
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.jit.save(module, str(tmp), _extra_files={HEADER: json.dumps(meta, sort_keys=True)})
     tmp.replace(path)  # never a half-written policy file
     return path
 
@@ -34,7 +40,9 @@ def load(path: Path, device: str = "cpu"):
         raise ValueError(f"policy file {path}: no such file")
     extra = {HEADER: ""}
     try:
-        module = torch.jit.load(str(path), map_location=device, _extra_files=extra)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            module = torch.jit.load(str(path), map_location=device, _extra_files=extra)
     except (RuntimeError, ValueError) as err:
         raise ValueError(f"policy file {path}: not a TorchScript policy ({str(err).splitlines()[0]})") from None
     try:

@@ -1,0 +1,108 @@
+"""Training (issue "training"): PPO learns through `benchmark.training.train`, a resumed run takes exactly the
+steps of an uninterrupted one, exported policies round-trip and refuse other observation layouts, and every
+committed policy under results/policies/ loads and runs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from benchmark.agents import make_policy
+from benchmark.envs import EnvConfig, make_env
+from benchmark.training import TrainConfig, policy_file, train
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _reach(worlds=16, **fields):
+    return TrainConfig(env=EnvConfig(scene="one_iiwa", shield="kinematic", num_worlds=worlds, seed=5,
+                                     episode_seconds=1.0), steps_per_iteration=8, save_every=1, **fields)
+
+
+def test_reward_rises_on_a_fixed_seed(tmp_path):
+    cfg = TrainConfig(env=EnvConfig(scene="one_iiwa", task="velocity", shield="kinematic", num_worlds=64, seed=0,
+                                    episode_seconds=5.0), iterations=14, save_every=7)
+    result = train(cfg, tmp_path / "run")
+    curve = [r["mean_reward"] for r in json.loads((tmp_path / "run" / "progress.json").read_text())]
+    print(f"\nmean step reward per iteration: {np.round(curve, 3)}")
+    assert len(curve) == 14 and result.env_steps == 14 * 24 * 64
+    assert np.mean(curve[-3:]) > np.mean(curve[:3]) + 0.05
+
+
+def _final_weights(run: Path) -> dict:
+    ckpt = sorted((run / "checkpoints").glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))[-1]
+    return torch.load(ckpt, weights_only=False)["actor_state_dict"]
+
+
+def test_resume_takes_the_same_next_iteration(tmp_path):
+    train(_reach(iterations=3), tmp_path / "straight")
+    train(_reach(iterations=2), tmp_path / "interrupted")
+    train(_reach(iterations=3), tmp_path / "interrupted", resume=True)
+    a, b = _final_weights(tmp_path / "straight"), _final_weights(tmp_path / "interrupted")
+    assert a.keys() == b.keys()
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=0, atol=0, msg=k)
+    # the records of the resumed run continue the first part's
+    records = json.loads((tmp_path / "interrupted" / "progress.json").read_text())
+    assert [r["iteration"] for r in records] == [0, 1, 2]
+    # and a run that changed its options is not resumed into
+    with pytest.raises(ValueError, match="another entropy_coef"):
+        train(_reach(iterations=4, entropy_coef=0.1), tmp_path / "interrupted", resume=True)
+    with pytest.raises(ValueError, match="already holds a training run"):
+        train(_reach(iterations=3), tmp_path / "straight")
+
+
+def test_exported_policy_round_trip_and_layout_check(tmp_path):
+    result = train(_reach(iterations=1), tmp_path / "run")
+    module, meta = policy_file.load(result.policy)
+    env = make_env(_reach().env)
+    assert meta["observation_layout"] == json.loads(json.dumps(env.observation_layout))
+    assert meta["env_steps"] == 8 * 16 and meta["provenance"]["seed"] == 5 and meta["dt"] == env.dt
+    # the file's actor is the checkpoint's actor: same deterministic action on fresh observations
+    from rsl_rl.models import MLPModel
+    from tensordict import TensorDict
+
+    cfg = _reach().ppo()["actor"]
+    obs = torch.randn(32, env.observation_size)
+    td = TensorDict({"policy": obs}, batch_size=[32])
+    actor = MLPModel(td, {"actor": ["policy"]}, "actor", env.num_actions, hidden_dims=cfg["hidden_dims"],
+                     activation=cfg["activation"], obs_normalization=True,
+                     distribution_cfg=cfg["distribution_cfg"])
+    actor.load_state_dict(_final_weights(tmp_path / "run"))
+    actor.eval()
+    with torch.inference_mode():
+        torch.testing.assert_close(module(obs), actor(td))
+    # as an agent: actions in [-1, 1] for this environment, a clear error for another layout
+    policy = make_policy(f"ppo:{result.policy}", env)
+    action = policy(env.observe()).numpy()
+    assert action.shape == (16, env.num_actions) and np.all(np.abs(action) <= 1)
+    for other in (dict(scene="two_iiwas"), dict(scene="one_iiwa", task="velocity")):
+        with pytest.raises(ValueError, match="observations do not match"):
+            make_policy(f"ppo:{result.policy}", make_env(EnvConfig(shield="kinematic", **other)))
+    (tmp_path / "junk.pt").write_bytes(b"not a policy")
+    with pytest.raises(ValueError, match="not a TorchScript policy"):
+        policy_file.load(tmp_path / "junk.pt")
+    with pytest.raises(ValueError, match="no policy file"):
+        make_policy(f"ppo:{tmp_path / 'missing.pt'}", env)
+
+
+COMMITTED = sorted((REPO / "results" / "policies").glob("*/policy.pt"))
+
+
+@pytest.mark.parametrize("path", COMMITTED, ids=[p.parent.name for p in COMMITTED])
+def test_every_committed_policy_loads_and_runs(path):
+    _, meta = policy_file.load(path)
+    for key in ("iterations", "env_steps", "wall_clock_s", "provenance", "train"):
+        assert key in meta, key
+    env_fields = dict(meta["env"])
+    env_fields.pop("shield_config")
+    env = make_env(EnvConfig(**(env_fields | {"num_worlds": 2, "device": "cpu", "episode_seconds": 0.5})))
+    policy = make_policy(f"ppo:{path}", env)
+    obs = env.observe()
+    while len(env.finished) < 2:
+        obs, *_ = env.step(policy(obs))
+    assert all(np.isfinite(e.reward) for e in env.finished)
