@@ -49,6 +49,19 @@ def torch_device_matches(torch_device, device) -> bool:
     return index == device.ordinal
 
 
+def share_torch_stream(device) -> None:
+    """On a CUDA device, make torch's current stream of that device Warp's stream, so that tensors that share
+    memory with Warp arrays (wp.to_torch / wp.from_torch) are read and written in order without a host
+    synchronisation. (This way round, not Warp on torch's default stream: Warp captures CUDA graphs, e.g. the
+    dynamic fidelity's tracking step, which the legacy default stream does not allow.) Nothing to do on a CPU."""
+    device = wp.get_device(device)
+    if not device.is_cuda:
+        return
+    import torch
+
+    torch.cuda.set_stream(wp.stream_to_torch(wp.get_stream(device)))
+
+
 def as_warp(x, name: str, dtype, device, num_joints: int, ndim: int = 2) -> tuple[wp.array, ArrayKind]:
     """`x` as a Warp array of `ndim` dimensions ending in `num_joints` on `device` (missing leading dimensions are
     taken as 1: a (J,) input is one world); a view where possible. Raises ValueError naming `name`."""

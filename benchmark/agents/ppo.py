@@ -28,7 +28,9 @@ class PPOPolicy:
 
     def __init__(self, path, env):
         from benchmark.training import policy_file
+        from scenes.arrays import share_torch_stream
 
+        share_torch_stream(env.device)  # the policy reads the observations Warp writes: one stream, in order
         self.path = Path(path)
         self.device = "cpu" if not env.device.is_cuda else f"cuda:{env.device.ordinal}"
         self.module, self.meta = policy_file.load(self.path, self.device)

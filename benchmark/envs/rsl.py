@@ -7,6 +7,8 @@ import warp as wp
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
+from scenes.arrays import share_torch_stream
+
 
 class RslVecEnv(VecEnv):
     """Observations as the group "policy"; torch tensors share memory with the environment's Warp arrays.
@@ -17,6 +19,7 @@ class RslVecEnv(VecEnv):
     ended in the last step that ended any, as rsl-rl logs them (`/episode/...`)."""
 
     def __init__(self, env):
+        share_torch_stream(env.device)  # torch reads the observations Warp writes: one stream, in order
         self.env = env
         self.num_envs = env.num_worlds
         self.num_actions = env.num_actions

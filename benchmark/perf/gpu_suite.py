@@ -15,13 +15,15 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-PARTS = ("braking", "env", "kinematic", "distance", "certified")
+STATIC_SCENES = ("three_iiwas", "one_iiwa", "two_iiwas", "armar6")  # the braking parts: every static scene
+PARTS = ("braking", "env", "kinematic", "distance", "certified", "dynamic", "train")
 
 # World counts per part: "full" on the GPU; "tiny" runs the same code paths (the same kernels, defined in the
 # same order) in seconds, for compiling the kernels ahead of time on a CPU.
 SIZES = {
     "full": {"kinematic": (1, 4096, 65536, 1048576, 4194304), "distance": (1, 4096, 65536),
-             "braking": (1, 4096, 16384, 65536), "env": (1, 64, 4096, 65536), "certified": (1, 4096, 16384, 65536)},
+             "braking": (1, 4096, 16384, 65536), "env": (1, 64, 4096, 65536), "certified": (1, 4096, 16384, 65536),
+             "dynamic": (1, 64, 4096), "train": (1, 1024, 4096, 16384)},
     "tiny": {part: (1,) for part in PARTS},
 }
 
@@ -71,7 +73,7 @@ def _distance(device, worlds, min_seconds, report):
 def _braking(device, worlds, min_seconds, report):
     from benchmark.perf import braking
 
-    for name in ("three_iiwas", "one_iiwa"):
+    for name in STATIC_SCENES:
         rows = braking.run(name, worlds, device, min_seconds=min_seconds, certified=False)  # the sampled check
         report[f"braking_{name}"] = [r.__dict__ for r in rows]
         for r in rows:
@@ -95,7 +97,7 @@ def _certified(device, worlds, min_seconds, report):
     """The braking shield with the certified check (BrakingConfig.certified) beside the sampled one."""
     from benchmark.perf import braking
 
-    for name in ("three_iiwas", "one_iiwa"):
+    for name in STATIC_SCENES:
         rows = braking.run(name, worlds, device, min_seconds=min_seconds, certified=True)
         report[f"certified_{name}"] = [r.__dict__ for r in rows]
         for r in rows:
@@ -104,8 +106,43 @@ def _certified(device, worlds, min_seconds, report):
                   f"{r.real_time_ratio:.2e})", flush=True)
 
 
+def _dynamic(device, worlds, min_seconds, report):
+    """Env steps/s under dynamic fidelity (the actual robot tracked in Newton's MuJoCo solver, 24 sub-steps per
+    step), braking shield with the torque check (what keeps the drives out of saturation)."""
+    from benchmark.perf import env
+
+    rows = env.run("one_iiwa", "braking", worlds, device, min_seconds=min_seconds, fidelity="dynamic")
+    report["env_one_iiwa_braking_dynamic"] = [r.__dict__ for r in rows]
+    for r in rows:
+        print(f"env one_iiwa reach braking dynamic W={r.worlds:>6}: {r.steps_per_s:.3e} steps/s", flush=True)
+
+
+def _train(device, worlds, min_seconds, report):
+    """PPO training throughput (env steps/s with the updates), one_iiwa single target behind the braking shield."""
+    import tempfile
+
+    from benchmark.envs import EnvConfig
+    from benchmark.training import TrainConfig, train
+
+    timed = 3 if min_seconds > 0 else 1
+    rows = []
+    for w in worlds:
+        cfg = TrainConfig(env=EnvConfig(scene="one_iiwa", shield="braking", num_worlds=w, device=device),
+                          iterations=1 + timed, save_every=10**6)
+        stamps = []
+        with tempfile.TemporaryDirectory() as tmp:
+            train(cfg, Path(tmp), progress=lambda d, n, r: stamps.append(time.perf_counter()))
+        seconds = stamps[-1] - stamps[0]  # after the first iteration (compiling, allocating)
+        rows.append({"worlds": w, "env_steps_per_s": timed * cfg.env_steps_per_iteration / seconds,
+                     "seconds_per_iteration": seconds / timed})
+        print(f"train one_iiwa braking W={w:>6}: {rows[-1]['env_steps_per_s']:.3e} env steps/s with updates "
+              f"({rows[-1]['seconds_per_iteration']:.2f} s per iteration of {cfg.steps_per_iteration} steps)",
+              flush=True)
+    report["train_one_iiwa_braking"] = rows
+
+
 RUNNERS = {"kinematic": _kinematic, "distance": _distance, "braking": _braking, "env": _env,
-           "certified": _certified}
+           "certified": _certified, "dynamic": _dynamic, "train": _train}
 
 
 def run(parts, device: str, sizes: str = "full", min_seconds: float = 0.3) -> dict:

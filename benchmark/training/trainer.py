@@ -3,7 +3,8 @@
     RUN/config.json        the TrainConfig, and provenance (commit, versions, device, seed, start time)
     RUN/tensorboard/       rsl-rl's TensorBoard writer (losses, /episode/... metrics, steps/s); its text log in
     RUN/train.log          (rsl-rl prints a block per iteration; the console shows a progress bar instead)
-    RUN/checkpoints/       model_<it>.pt every `save_every` iterations and at the end: the runner's state (actor,
+    RUN/checkpoints/       model_<it>.pt every `save_every` iterations and at the end (the latest 3 kept): the
+                           runner's state (actor,
                            critic, optimiser, iteration) plus the environment's snapshot and the random generators,
                            so that `resume` continues exactly (static scenes, kinematic fidelity; elsewhere the
                            episodes restart from new starts)
@@ -25,6 +26,9 @@ import numpy as np
 import torch
 
 from benchmark.training.config import TrainConfig
+
+
+KEEP_CHECKPOINTS = 3  # the latest checkpoints kept in RUN/checkpoints
 
 
 @dataclasses.dataclass
@@ -74,10 +78,15 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
     return ckpts[-1] if ckpts else None
 
 
+class _OutOfTime(Exception):
+    """Raised from the iteration callback when the wall-clock budget is spent (after a checkpoint)."""
+
+
 def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress=None,
-          iterations: int | None = None) -> TrainResult:
+          iterations: int | None = None, max_seconds: float | None = None) -> TrainResult:
     """Train (or, with `resume`, continue the run in `run_dir` from its latest checkpoint, with the config saved
-    there) until `cfg.iterations` iterations are done in total (or `iterations` more, if given).
+    there) until `cfg.iterations` iterations are done in total (or `iterations` more, if given), or until this
+    call has trained `max_seconds` (then it checkpoints and returns early: resume to go on).
 
     progress(done, total, record): called after every iteration with the iteration's record."""
     from benchmark.envs import make_env
@@ -155,6 +164,8 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
         runner.save(str(tmp), infos={"env": snapshot(), "rng": _rng_states(), "wall_clock_s": wall,
                                      "env_steps": (it + 1) * cfg.env_steps_per_iteration})
         tmp.replace(path)
+        for old in sorted(path.parent.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))[:-KEEP_CHECKPOINTS]:
+            old.unlink()  # the latest few are enough to resume; a long run would otherwise fill the disk
         meta = header | {"iterations": it + 1, "env_steps": (it + 1) * cfg.env_steps_per_iteration,
                          "wall_clock_s": wall}
         policy_file.export(runner.alg.get_policy(), run_dir / "policy.pt", meta)
@@ -166,22 +177,28 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
                   **{k.removeprefix("/episode/"): v for k, v in venv.episode_stats.items()}}
         records.append(record)
         state["last"] = record
-        if (it + 1) % cfg.save_every == 0 or it + 1 == target:
+        out_of_time = max_seconds is not None and time.perf_counter() - started >= max_seconds
+        if (it + 1) % cfg.save_every == 0 or it + 1 == target or out_of_time:
             save(it, wall)
             _write_json(run_dir / "progress.json", records)
         if progress is not None:
             progress(it + 1, target, record)
+        if out_of_time and it + 1 < target:
+            raise _OutOfTime
 
     runner.iteration_callbacks.append(on_iteration)
     with contextlib.redirect_stdout(log):
         try:
             runner.learn(target - done_before)
+        except _OutOfTime:
+            pass
         finally:
             log.flush()
     log.close()
     last = state["last"]
-    return TrainResult(run_dir=run_dir, policy=run_dir / "policy.pt", iterations=target,
-                       env_steps=target * cfg.env_steps_per_iteration, wall_clock_s=last["wall_clock_s"], last=last)
+    done = last["iteration"] + 1
+    return TrainResult(run_dir=run_dir, policy=run_dir / "policy.pt", iterations=done,
+                       env_steps=done * cfg.env_steps_per_iteration, wall_clock_s=last["wall_clock_s"], last=last)
 
 
 def _runner_class():
