@@ -5,7 +5,6 @@ config, PPO config, provenance). It loads without rsl-rl, and refuses an environ
 
 from __future__ import annotations
 
-import copy
 import json
 import warnings
 from pathlib import Path
@@ -23,7 +22,7 @@ def export(actor, path: Path, header: dict) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
-        module = torch.jit.script(copy.deepcopy(actor).to("cpu").as_jit().eval())
+        module = torch.jit.script(actor.as_jit().to("cpu").eval())  # as_jit copies: the actor stays put
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, **header}
     tmp = path.with_name(path.name + ".tmp")
     with warnings.catch_warnings():  # TorchScript is deprecated in torch 2.13 but loads everywhere without rsl-rl
