@@ -115,6 +115,11 @@ def aggregate(rows: list[dict]) -> Rows:
         entry["episodes"] = sum(r["episodes"] for r in group)
         for m in METRICS:
             _metric(entry, group, m)
+        # extremes, not means: the closest any episode came and the largest tracking deviation of any row
+        for m, pick in (("closest_distance_min", min), ("tracking_deviation", max)):
+            values = [r[m] for r in group if math.isfinite(r.get(m, math.nan))]
+            entry[m] = pick(values) if values else math.nan
+            entry[m + "_ci"], entry[m + "_interval"] = None, f"{pick.__name__} over {len(values)} rows"
         table.append(entry)
     return Rows(table, left_out)
 
@@ -180,6 +185,15 @@ def _cells(e: dict, sep: str = " ") -> list[str]:
             _fmt(e, "kinematic_violation_rate", "{:.1%}", sep), f"{e['real_time_ratio']:.2%}"]
 
 
+def _extremes(e: dict) -> list[str]:
+    """The closest distance of any episode (the minimum over its rows' minima) and the largest tracking
+    deviation of the actual robot from its setpoints (dynamic fidelity; "-" under kinematic)."""
+    closest = e["closest_distance_min"]
+    deviation = e["tracking_deviation"]
+    return ["-" if not math.isfinite(closest) else f"{closest * 100:.2f}",
+            "-" if not math.isfinite(deviation) else f"{deviation * 1000:.3f}"]
+
+
 def rich_table(table: list[dict], title: str):
     """The aggregated leaderboard as a Rich table: estimate [95 % interval], the intervals named in the caption.
     `title` is printed as text (no markup)."""
@@ -203,12 +217,13 @@ def rich_table(table: list[dict], title: str):
 def markdown(table: list[dict]) -> str:
     """The aggregated leaderboard as a Markdown table: estimate [95 % interval], the intervals named under it."""
     lines = [("| scene | shield | policy | seeds | episodes | target points/s | episodes with collision | "
-              "adjustment rate | closest distance (cm) | kinematic violations | real-time ratio |"),
-             "|" + " --- |" * 11]
+              "adjustment rate | closest distance (cm) | kinematic violations | real-time ratio | "
+              "closest in any episode (cm) | tracking deviation (mm) |"),
+             "|" + " --- |" * 13]
     for e in table:
         lines.append("| " + " | ".join([markdown_text(e["scene"]), markdown_text(shield_label(e)),
                                         markdown_text(e["policy"]), str(e["seeds"]), str(e["episodes"]),
-                                        *_cells(e)]) + " |")  # numbers: no text from a CSV
+                                        *_cells(e), *_extremes(e)]) + " |")  # numbers: no text from a CSV
     for line in footer(table).splitlines():
         lines += ["", line]
     return "\n".join(lines) + "\n"
