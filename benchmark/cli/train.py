@@ -18,6 +18,7 @@ _bar_console = Console(file=sys.stderr, width=None if Console(file=sys.stderr).i
 
 def register(app: typer.Typer, perf_app: typer.Typer):
     app.command("train")(train_cmd)
+    app.command("thesis")(thesis_cmd)
     perf_app.command("train")(perf_train)
 
 
@@ -134,3 +135,34 @@ def perf_train(
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({"scene": scene, "shield": shield, "device": device, "fidelity": fidelity,
                                    "machine": where, "rows": rows}, indent=1) + "\n")
+
+
+def thesis_cmd(
+    table: str = typer.Option("4.3", help="the thesis table: 4.3 (trained agents behind the braking shield)"),
+    publish: Path = typer.Option(None, help="first copy this finished training run to results/policies/<row>/"),
+    device: str = typer.Option("cpu", help="Warp device for the evaluation"),
+    worlds: int = typer.Option(300, min=1, help="worlds evaluated in parallel"),
+    out: Path = typer.Option(Path("results/thesis"), help="where the evaluation rows and the table go"),
+):
+    """The thesis' trained-agent table beside ours: every committed policy evaluated on 900 episodes of 8 s,
+    written to OUT/table_<N>.md (rows without a policy say "not trained yet")."""
+    from benchmark import thesis
+    from benchmark.cli.common import progress_bar
+
+    if table not in thesis.TABLES:
+        fail(f"--table: {table!r}; tables: {', '.join(thesis.TABLES)}")
+    check_device(device)
+    if publish is not None:
+        try:
+            console.print(f"published {thesis.publish(publish)}", markup=False, highlight=False)
+        except (ValueError, OSError) as err:
+            fail(f"--publish: {err}")
+    with progress_bar() as bar:
+        task = bar.add_task(f"table {table}", total=1)
+        results = thesis.evaluate(table, out, device=device, worlds=worlds,
+                                  progress=lambda cfg, seed, done, total: bar.update(task, completed=done,
+                                                                                    total=total))
+    text = thesis.markdown(table, results)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"table_{table.replace('.', '_')}.md").write_text(text)
+    console.print(text, markup=False, highlight=False)

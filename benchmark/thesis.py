@@ -1,0 +1,127 @@
+"""The thesis' trained-agent tables beside ours: `shieldbench thesis --table 4.3`.
+
+Each row of a table names a configuration (scene, targets, shield, fidelity, what the reward measures) and the
+thesis' figures; ours come from the committed policy of that configuration, `results/policies/<name>/policy.pt`
+(written by `shieldbench train`, then copied there with `shieldbench thesis --publish RUN`), evaluated on 900 episodes
+of 8 s (the thesis' evaluation) through `benchmark.runner` (rows stored under `results/thesis/`, resumable). A row
+whose policy is not trained yet says so; nothing is made up.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+POLICIES_DIR = Path("results/policies")
+THESIS_DIR = Path("results/thesis")
+EVAL_EPISODES = 900  # Table 4.3: 900 episodes of 8 s
+EVAL_SEED = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class Row:
+    label: str
+    scene: str
+    targets: str
+    # the thesis' figures (Table 4.3): target points/s in total and per arm, closest distance (cm), adjustment (%)
+    total: float
+    per_arm: tuple
+    closest_cm: float
+    adjustment_pct: float
+    shield: str = "braking"
+    seed: int = 0
+
+    @property
+    def name(self) -> str:
+        """The policy's folder under results/policies/."""
+        return f"{self.scene}-{self.targets}-{self.shield}-s{self.seed}"
+
+
+TABLE_4_3 = (
+    Row("one iiwa, single target", "one_iiwa", "single", 1.11, (1.11,), 0.88, 1.6),
+    Row("two iiwas, alternating", "two_iiwas", "alternating", 1.05, (0.52, 0.53), 0.65, 2.3),
+    Row("two iiwas, simultaneous", "two_iiwas", "simultaneous", 1.31, (0.26, 1.05), 0.62, 3.1),
+    Row("three iiwas, alternating", "three_iiwas", "alternating", 0.63, (0.21, 0.21, 0.21), 0.71, 5.1),
+    Row("three iiwas, simultaneous", "three_iiwas", "simultaneous", 0.72, (0.56, 0.03, 0.13), 0.72, 17.2),
+    Row("ARMAR-6, single target", "armar6", "single", 1.63, (0.79, 0.84), 0.95, 1.7),
+    Row("ARMAR-6, alternating", "armar6", "alternating", 1.55, (0.78, 0.77), 0.62, 1.7),
+    Row("ARMAR-6, simultaneous", "armar6", "simultaneous", 2.20, (0.98, 1.22), 0.21, 7.0),
+)
+TABLES = {"4.3": TABLE_4_3}
+
+
+def policy_file(row: Row, root: Path = POLICIES_DIR) -> Path:
+    return root / row.name / "policy.pt"
+
+
+def publish(run_dir: Path, root: Path = POLICIES_DIR) -> Path:
+    """Copy a finished training run's policy, config and learning curve to results/policies/<name>/ (small files
+    only: no checkpoints, no TensorBoard logs). Returns the policy's new path."""
+    from benchmark.training import policy_file as pf
+
+    run_dir = Path(run_dir)
+    _, meta = pf.load(run_dir / "policy.pt")
+    env = meta["env"]
+    name = f"{env['scene']}-{env['targets'] if env['task'] == 'reach' else env['task']}-{env['shield']}-s{env['seed']}"
+    dest = root / name
+    dest.mkdir(parents=True, exist_ok=True)
+    for f in ("policy.pt", "config.json", "progress.json"):
+        shutil.copy2(run_dir / f, dest / f)
+    summary = {k: meta[k] for k in ("iterations", "env_steps", "wall_clock_s")} | {
+        "device": meta["provenance"]["device"], "machine": meta["provenance"]["machine"],
+        "seed": meta["provenance"]["seed"], "commit": meta["provenance"]["commit"]}
+    (dest / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    return dest / "policy.pt"
+
+
+def evaluate(table: str, out: Path = THESIS_DIR, device: str = "cpu", worlds: int = 300, progress=None,
+             root: Path = POLICIES_DIR) -> list[dict]:
+    """Evaluate every row of `table` that has a policy (900 episodes, stored under `out`); one dict per row."""
+    from benchmark import runner
+
+    results = []
+    for row in TABLES[table]:
+        path = policy_file(row, root)
+        entry = {"row": row, "ours": None, "policy": path}
+        if path.is_file():
+            cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=f"ppo:{path}",
+                                        targets=row.targets, episodes=EVAL_EPISODES, worlds=worlds, device=device)
+            runner.run(cfg, [EVAL_SEED], out, resume=True, progress=progress)
+            mine = [r for r in runner.read_rows(out / f"{row.scene}.csv")
+                    if r["config_hash"] == cfg.hash() and r["seed"] == EVAL_SEED]
+            entry["ours"] = mine[-1]
+            summary = path.parent / "summary.json"
+            entry["budget"] = json.loads(summary.read_text()) if summary.is_file() else None
+        results.append(entry)
+    return results
+
+
+def markdown(table: str, results: list[dict]) -> str:
+    lines = [f"# Thesis Table {table} beside shieldbench",
+             "",
+             "Thesis: Table 4.3 (agents trained with PPO behind the braking shield, 900 episodes of 8 s, 1 cm safety "
+             "distance). Ours: the committed policy of each row (`results/policies/<row>/`), evaluated on "
+             f"{EVAL_EPISODES} episodes of 8 s with the braking shield (certified check), judged at 24 poses per "
+             "step; regenerate with `shieldbench thesis --table 4.3`.",
+             "",
+             "| configuration | target points/s, all arms: thesis / ours | per arm: thesis / ours | closest distance "
+             "(cm): thesis / ours | adjustment rate: thesis / ours | collisions (ours) | training budget (ours) |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for e in results:
+        row, ours = e["row"], e["ours"]
+        thesis_arms = " / ".join(f"{x:.2f}" for x in row.per_arm)
+        if ours is None:
+            lines.append(f"| {row.label} | {row.total:.2f} / not trained yet | {thesis_arms} / - | "
+                         f"{row.closest_cm:.2f} / - | {row.adjustment_pct:.1f} % / - | - | - |")
+            continue
+        arms = ours["targets_per_second_per_arm"].replace(";", " / ")
+        b = e.get("budget") or {}
+        budget = (f"{b['env_steps']:.2e} env steps, {b['wall_clock_s'] / 60:.0f} min on {b['device']}"
+                  if b else "-")
+        closest = ours["closest_distance"] * 100
+        lines.append(f"| {row.label} | {row.total:.2f} / {ours['targets_per_second']:.2f} | {thesis_arms} / {arms} | "
+                     f"{row.closest_cm:.2f} / {closest:.2f} | {row.adjustment_pct:.1f} % / "
+                     f"{ours['adjustment_rate'] * 100:.1f} % | {ours['collision_any'] * 100:.1f} % | {budget} |")
+    return "\n".join(lines) + "\n"
