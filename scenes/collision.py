@@ -122,6 +122,9 @@ def fail_closed(d: float):
     return d
 
 
+BOUND_MARGIN = wp.constant(1.0e-5)  # m: far above the float32 rounding of a bound over coordinates of a few metres
+
+
 @wp.kernel
 def min_distances_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1: wp.array2d(dtype=wp.vec3),
                          moving_p0: wp.array2d(dtype=wp.vec3), moving_p1: wp.array2d(dtype=wp.vec3),
@@ -143,29 +146,48 @@ def min_distances_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1:
     arg_self = int(-1)
     arg_static = int(-1)
     arg_moving = int(-1)
+    # Branch and bound: a pair whose cheap lower bound (bounding spheres of the segments and boxes) is not below
+    # the category's best so far cannot change the minimum or its (first) pair, so its exact distance is skipped;
+    # the results are those of the exhaustive loop, bit for bit (a NaN bound compares false: computed exactly;
+    # BOUND_MARGIN covers the float32 rounding of the bound itself).
     n_cc = geo.cc.shape[0]
     for k in range(n_cc):
         i = geo.cc[k][0]
         j = geo.cc[k][1]
-        d = distance.segment_segment_distance(p0[pose, i], p1[pose, i], p0[pose, j], p1[pose, j]) \
+        a0 = p0[pose, i]
+        a1 = p1[pose, i]
+        b0 = p0[pose, j]
+        b1 = p1[pose, j]
+        self_pair = geo.cc_category[k] == SELF
+        best = best_moving
+        if self_pair:
+            best = best_self
+        lower = wp.length(0.5 * (a0 + a1 - b0 - b1)) - 0.5 * (wp.length(a1 - a0) + wp.length(b1 - b0)) \
             - geo.capsule_radius[i] - geo.capsule_radius[j]
-        d = fail_closed(d)
-        if geo.cc_category[k] == SELF:
-            if d < best_self:
-                best_self = d
-                arg_self = k
-        elif d < best_moving:
-            best_moving = d
-            arg_moving = k
+        if not (lower >= best + BOUND_MARGIN):
+            d = distance.segment_segment_distance(a0, a1, b0, b1) - geo.capsule_radius[i] - geo.capsule_radius[j]
+            d = fail_closed(d)
+            if self_pair:
+                if d < best_self:
+                    best_self = d
+                    arg_self = k
+            elif d < best_moving:
+                best_moving = d
+                arg_moving = k
     n_cb = geo.cb.shape[0]
     for k in range(n_cb):
         i = geo.cb[k][0]
         b = geo.cb[k][1]
-        d = fail_closed(distance.segment_box_distance(p0[pose, i], p1[pose, i], geo.box_center[b],
-                                                      geo.box_rotation[b], geo.box_half[b]) - geo.capsule_radius[i])
-        if d < best_static:
-            best_static = d
-            arg_static = n_cc + k
+        a0 = p0[pose, i]
+        a1 = p1[pose, i]
+        lower = wp.length(0.5 * (a0 + a1) - geo.box_center[b]) - 0.5 * wp.length(a1 - a0) \
+            - wp.length(geo.box_half[b]) - geo.capsule_radius[i]
+        if not (lower >= best_static + BOUND_MARGIN):
+            d = fail_closed(distance.segment_box_distance(a0, a1, geo.box_center[b], geo.box_rotation[b],
+                                                          geo.box_half[b]) - geo.capsule_radius[i])
+            if d < best_static:
+                best_static = d
+                arg_static = n_cc + k
     for k in range(geo.cf.shape[0]):
         i = geo.cf[k][0]
         d = fail_closed(wp.min(p0[pose, i][2], p1[pose, i][2]) - geo.floor_height[geo.cf[k][1]]
