@@ -26,7 +26,9 @@ def compile_on_every_cpu_load(arch: int):
         if wp.get_device(device).is_cpu:
             cuda_block_dim = self.options["block_dim"]  # a CUDA launch keeps the module's default
             key = (self.name, self.get_module_hash(cuda_block_dim))
-            if key not in compiled:
+            ident = f"wp_{self.name}_{key[1].hex()[:7]}"
+            done = Path(wp.config.kernel_cache_dir, wp.__version__, ident, f"{ident}.sm{arch}.cubin").is_file()
+            if key not in compiled and not done:  # compiled by an earlier run into this cache: kept
                 options = self.resolve_options(wp.config, block_dim=cuda_block_dim)
                 self._compile(None, None, output_arch=arch, use_ptx=False, options=options)
                 compiled.add(key)
