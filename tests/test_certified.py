@@ -55,7 +55,7 @@ def _dense_minimum(scene, coef64, r, k, num, den, dt, per_interval):
     return d.reshape(len(r), per_interval).min(axis=1)
 
 
-@pytest.mark.parametrize("name", ("one_iiwa", "two_iiwas", "armar6"))
+@pytest.mark.parametrize("name", ("one_iiwa", "two_iiwas", "three_iiwas", "armar6"))
 @pytest.mark.parametrize("policy", ("random", "bang_bang"))
 def test_bound_is_sound_against_dense_float64_reference(name, policy):
     scene, shield, rollouts = _rollouts(name, policy)
