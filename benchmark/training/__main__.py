@@ -19,6 +19,8 @@ def main(argv=None):
     p.add_argument("--device", default="cuda")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fidelity", default="kinematic")
+    p.add_argument("--judge-samples", type=int, default=24,
+                   help="poses the training environment's judge checks per step (evaluations use 24 or more)")
     p.add_argument("--iterations", type=int, default=2000)
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget of this call")
     p.add_argument("--kernel-cache", type=Path, default=None)
@@ -36,7 +38,8 @@ def main(argv=None):
 
     cfg = TrainConfig(env=EnvConfig(scene=args.scene, task=args.task, targets=args.targets, shield=args.shield,
                                     num_worlds=args.worlds, device=args.device, seed=args.seed,
-                                    fidelity=args.fidelity), iterations=args.iterations)
+                                    fidelity=args.fidelity, judge_samples=args.judge_samples),
+                      iterations=args.iterations)
 
     def progress(done, total, r):
         extra = f" {r['targets_per_second']:.3f} targets/s collisions {r['collision']:.3f}" \
