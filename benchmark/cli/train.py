@@ -19,6 +19,7 @@ _bar_console = Console(file=sys.stderr, width=None if Console(file=sys.stderr).i
 def register(app: typer.Typer, perf_app: typer.Typer):
     app.command("train")(train_cmd)
     app.command("thesis")(thesis_cmd)
+    app.command("play")(play_cmd)
     perf_app.command("train")(perf_train)
 
 
@@ -166,3 +167,39 @@ def thesis_cmd(
     out.mkdir(parents=True, exist_ok=True)
     (out / f"table_{table.replace('.', '_')}.md").write_text(text)
     console.print(text, markup=False, highlight=False)
+
+
+def play_cmd(
+    policy: str = typer.Option("random", help="random, scripted_reach, bang_bang or ppo:PATH"),
+    scene: str = typer.Option("one_iiwa", help="scene name"),
+    shield: str = typer.Option("braking", help="shield"),
+    shield_option: list[str] = typer.Option([], "--shield-option", help="NAME=VALUE of the shield's config"),
+    targets: str = typer.Option("single", help="single, alternating or simultaneous"),
+    viewer: str = typer.Option("file", help="file (Newton's recording, .json/.bin), usd (.usd file) or viser "
+                                            "(live web viewer)"),
+    out: Path = typer.Option(None, help="the recording (file, usd; optional for viser: a .viser recording)"),
+    seconds: float = typer.Option(8.0, help="episode length (s)"),
+    seed: int = typer.Option(0, min=0),
+    port: int = typer.Option(8080, help="viser: the web viewer's port"),
+):
+    """Watch one episode of an agent behind a shield in Newton's viewers, or record it headless to a file; the
+    closest pairs are drawn (red below the safety distance) and the shield's interventions logged per frame."""
+    from benchmark import play, registry
+    from benchmark.cli.common import progress_bar
+
+    check_scene(scene)
+    options = parse_options(shield_option, "--shield-option")
+    try:
+        registry.check_policy(policy)
+        config = registry.shield_config(shield, **options) if options else None
+        with progress_bar() as bar:
+            task = bar.add_task(f"play {scene} {shield} {policy}", total=1)
+            result = play.play(scene, shield, policy, viewer, out, seconds=seconds, seed=seed, shield_config=config,
+                               targets=targets, realtime=viewer == "viser", port=port,
+                               progress=lambda k, n: bar.update(task, completed=k, total=n))
+    except ValueError as err:
+        fail(str(err))
+    closest = ", ".join(f"{k} {v * 100:.2f} cm" for k, v in result.closest.items() if v < 1e2)
+    console.print(f"{result.steps} steps ({result.frames} frames), shield adjusted {result.adjusted_steps}, closest "
+                  f"{closest}, {'collided' if result.collided else 'no collision'}"
+                  + (f"; recorded to {result.out}" if result.out else ""), markup=False, highlight=False)

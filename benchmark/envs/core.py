@@ -146,11 +146,13 @@ class BatchedEnv:
     def step(self, action):
         """One decision step of every world. Returns (obs, reward, terminated, truncated, info) as Warp arrays
         (W, ...) and info with `episodes`, the `Episodes` finished in this step (their worlds are reset,
-        and obs is already the new episode's first observation), `adjusted` and `qdd_next`."""
+        and obs is already the new episode's first observation), `adjusted`, `qdd_next`, and what the judge
+        checked: `judged_q` (W, n, J) and `distances` (scenes.Distances at those poses: per category the minimum and
+        its pair)."""
         start = time.perf_counter()
         decision = self._shield(action)
         sim = self._simulate(decision)
-        terminated, truncated, dist = self._get_dones(sim, decision)
+        terminated, truncated, distances = self._get_dones(sim, decision)
         reward, reached, reached_by = self._get_rewards(sim, terminated)
         # bookkeeping on the host: new targets, finished episodes, resets
         reward_np, term, trunc = reward.numpy().copy(), terminated.numpy().copy(), truncated.numpy().copy()
@@ -165,7 +167,8 @@ class BatchedEnv:
         self._reset_idx(np.nonzero(done)[0])
         obs = self._get_observations()
         return obs, reward, terminated, truncated, {"episodes": episodes, "adjusted": decision.adjusted,
-                                                    "qdd_next": decision.qdd_next}
+                                                    "qdd_next": decision.qdd_next, "judged_q": sim["judged_q"],
+                                                    "distances": distances}
 
     # ------------------------------------------------------------------------------------------------------
     def _shield(self, action) -> ShieldResult:
@@ -236,7 +239,8 @@ class BatchedEnv:
         episode counters; terminated on a collision (reach task), truncated at the episode's end."""
         s, W = self.state, self.num_worlds
         moving = self._judged_obstacles(sim["samples"])
-        dist = self.scene.distances(sim["judged_q"], human_q=sim["human_q"], moving=moving).distance
+        distances = self.scene.distances(sim["judged_q"], human_q=sim["human_q"], moving=moving)
+        dist = distances.distance
         terminated = wp.empty(W, dtype=wp.int32, device=self.device)
         truncated = wp.empty(W, dtype=wp.int32, device=self.device)
         wp.launch(kernels.step_stats_kernel, dim=W,
@@ -244,7 +248,7 @@ class BatchedEnv:
                           self._tau_max, s.q, s.qd, self._p_lo, self._p_hi, self._v_max, self.max_episode_steps],
                   outputs=[s.steps, s.closest, s.adjusted_count, s.collided, s.torque_bad, s.saturated, s.kin_bad,
                            terminated, truncated], device=self.device)
-        return terminated, truncated, dist
+        return terminated, truncated, distances
 
     def _get_rewards(self, sim: dict, terminated: wp.array):
         """The task's reward (W,) and its named terms (summed per episode in state.term_sums)."""
