@@ -141,7 +141,18 @@ def bound_kernel(tree: TreeArrays, geo: collision.GeometryArrays, links: wp.arra
             continue
         i = geo.cc[k][0]
         j = geo.cc[k][1]
-        d = collision.fail_closed(distance.segment_segment_distance(p0[n, i], p1[n, i], p0[n, j], p1[n, j])
+        a0 = p0[n, i]
+        a1 = p1[n, i]
+        c0 = p0[n, j]
+        c1 = p1[n, j]
+        # branch and bound (as collision.min_distances_kernel): a pair whose bounding-sphere lower bound can lower
+        # neither the midpoint minimum nor the bound is skipped; the results are those of the full loop
+        lower = wp.length(0.5 * (a0 + a1 - c0 - c1)) - 0.5 * (wp.length(a1 - a0) + wp.length(c1 - c0)) \
+            - geo.capsule_radius[i] - geo.capsule_radius[j]
+        if lower >= mid + collision.BOUND_MARGIN and \
+                lower - disp[n, i] - disp[n, j] - float(DISTANCE_MARGIN) >= best + collision.BOUND_MARGIN:
+            continue
+        d = collision.fail_closed(distance.segment_segment_distance(a0, a1, c0, c1)
                                   - geo.capsule_radius[i] - geo.capsule_radius[j])
         b = collision.fail_closed(d - disp[n, i] - disp[n, j] - float(DISTANCE_MARGIN))
         if d < mid:
@@ -153,9 +164,15 @@ def bound_kernel(tree: TreeArrays, geo: collision.GeometryArrays, links: wp.arra
     for k in range(geo.cb.shape[0]):
         i = geo.cb[k][0]
         bx = geo.cb[k][1]
-        d = collision.fail_closed(distance.segment_box_distance(p0[n, i], p1[n, i], geo.box_center[bx],
-                                                                geo.box_rotation[bx], geo.box_half[bx])
-                                  - geo.capsule_radius[i])
+        a0 = p0[n, i]
+        a1 = p1[n, i]
+        lower = wp.length(0.5 * (a0 + a1) - geo.box_center[bx]) - 0.5 * wp.length(a1 - a0) \
+            - wp.length(geo.box_half[bx]) - geo.capsule_radius[i]
+        if lower >= mid + collision.BOUND_MARGIN and \
+                lower - disp[n, i] - float(DISTANCE_MARGIN) >= best + collision.BOUND_MARGIN:
+            continue
+        d = collision.fail_closed(distance.segment_box_distance(a0, a1, geo.box_center[bx], geo.box_rotation[bx],
+                                                                geo.box_half[bx]) - geo.capsule_radius[i])
         b = collision.fail_closed(d - disp[n, i] - float(DISTANCE_MARGIN))
         if d < mid:
             mid = d
