@@ -83,9 +83,11 @@ def _metric(entry: dict, group: list[dict], m: str) -> None:
 
 
 def shield_label(entry: dict) -> str:
-    """The shield's name, with its non-default options where a row has any (e.g. "braking (torque_check=true)")."""
+    """The shield's name, with its non-default options where a row has any (e.g. "braking (torque_check=true)"),
+    and the fidelity where it is dynamic (the actual robot tracked in Newton, judged on its actual positions)."""
     config = entry.get("shield_config", "default")
-    return entry["shield"] if config == "default" else f"{entry['shield']} ({config.replace(';', ', ')})"
+    label = entry["shield"] if config == "default" else f"{entry['shield']} ({config.replace(';', ', ')})"
+    return label + (", dynamic fidelity" if entry.get("fidelity") == "dynamic" else "")
 
 
 def aggregate(rows: list[dict]) -> Rows:
@@ -110,6 +112,7 @@ def aggregate(rows: list[dict]) -> Rows:
                              f"twice: a seed counts once")
         entry = dict(zip(("scene", "task", "targets", "shield", "policy", "config_hash"), key))
         entry["shield_config"] = group[0].get("shield_config", "default")
+        entry["fidelity"] = group[0].get("fidelity", "kinematic")
         entry["benchmark_version"] = BENCHMARK_VERSION
         entry["seeds"] = len(group)
         entry["episodes"] = sum(r["episodes"] for r in group)

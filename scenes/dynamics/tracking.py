@@ -118,6 +118,26 @@ def _drive_kernel(
 
 
 @wp.kernel
+def _actual_state_kernel(k: int, joint_q: wp.array(dtype=wp.float32), joint_qd: wp.array(dtype=wp.float32),
+                         a_start: wp.array3d(dtype=wp.float32), dof_offset: int,
+                         q_act: wp.array3d(dtype=wp.float32), v_act: wp.array3d(dtype=wp.float32),
+                         a_k: wp.array3d(dtype=wp.float32)):
+    """The actual state at the start of sub-step k and its setpoint acceleration, as (W, 1, J) for the inverse
+    dynamics of the computed-torque feedforward."""
+    w, j = wp.tid()
+    i = dof_offset + w * a_start.shape[2] + j
+    q_act[w, 0, j] = joint_q[i]
+    v_act[w, 0, j] = joint_qd[i]
+    a_k[w, 0, j] = a_start[w, k, j]
+
+
+@wp.kernel
+def _store_feedforward_kernel(k: int, ff_k: wp.array3d(dtype=wp.float32), feedforward: wp.array3d(dtype=wp.float32)):
+    w, j = wp.tid()
+    feedforward[w, k, j] = ff_k[w, 0, j]
+
+
+@wp.kernel
 def _record_kernel(
     k: int,
     joint_q: wp.array(dtype=wp.float32),
@@ -267,6 +287,8 @@ class SetpointTracker:
         self._q_out, self._qd_out, self._torque, self._requested = buf3(), buf3(), buf3(), buf3()
         # The setpoint at the end of the last decision step (q, qd, qdd) and the jerk of its last sub-step.
         self._history = [wp.zeros((W, J), dtype=wp.float32, device=dev) for _ in range(4)]
+        # the actual state, its setpoint acceleration and its feedforward, one sub-step at a time (W, 1, J)
+        self._actual = [wp.zeros((W, 1, J), dtype=wp.float32, device=dev) for _ in range(4)]
         joint_damping = np.zeros(J)
         joint_damping[t.joint_dof[t.joint_dof >= 0]] = t.joint_damping[t.joint_dof >= 0]
         self._gains = [wp.array(x, dtype=wp.float32, device=dev)
@@ -366,9 +388,19 @@ class SetpointTracker:
         wp.launch(_prepare_substeps_kernel, dim=(W, n, J),
                   inputs=[*self._setpoints, *self._history, 1.0 / h, 0.5 * h, h * h / 6.0, h / 6.0],
                   outputs=[self._q_start, self._v_start, self._a_start], device=dev)
-        self.dynamics.launch(self._q_start, self._v_start, self._a_start, self._feedforward)
         state_in, state_out = self._states
+        q_act, v_act, a_k, ff_k = self._actual
         for k in range(n):
+            # Computed torque: the inverse dynamics at the actual state with the setpoints' acceleration, so that
+            # gravity and Coriolis terms are those of where the robot is (a feedforward taken at the setpoints
+            # leaves the error dynamics with the gravity gradient as a negative stiffness, which beat the PD gains
+            # of some iiwa joints at rest: errors grew by 20 % per step). On the setpoints both are the same.
+            wp.launch(_actual_state_kernel, dim=(W, J),
+                      inputs=[k, state_in.joint_q, state_in.joint_qd, self._a_start, offset],
+                      outputs=[q_act, v_act, a_k], device=dev)
+            self.dynamics.launch(q_act, v_act, a_k, ff_k)
+            wp.launch(_store_feedforward_kernel, dim=(W, J), inputs=[k, ff_k], outputs=[self._feedforward],
+                      device=dev)
             wp.launch(_drive_kernel, dim=(W, J),
                       inputs=[k, h, self._q_start, self._v_start, self._a_start, self._feedforward, *self._gains,
                               state_in.joint_q, state_in.joint_qd, offset],
