@@ -10,7 +10,8 @@ baselines, the policies, or the CSV columns. Do not raise it for changes that le
 speed-ups, the CLI, documentation); tests/test_golden_rows.py tells which case you are in.
 
 Versions: 1 = rows written before the version column existed (their CSVs lack the `benchmark_version` column);
-2 = the first with the column; 3 = the certified braking check by default, the torque check at the simulator's 24
+2 = the first with the column; 3 = the certified braking check by default, computed-torque tracking under dynamic
+fidelity, the torque check at the simulator's 24
 sub-steps per step, and the columns shield_config, closest_distance_min and tracking_deviation.
 """
 
