@@ -117,7 +117,7 @@ def perf_train(
     for w in parse_ints(worlds):
         env = _env_config(scene, "reach", "single", shield, [], None, w, device, 0, fidelity, "actual", 24, 8.0)
         cfg = TrainConfig(env=env, iterations=1 + iterations, save_every=10**6)
-        with tempfile.TemporaryDirectory() as tmp:
+        with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as tmp:
             stamps = []
             train(cfg, Path(tmp), progress=lambda d, n, r: stamps.append(time.perf_counter()))
         # timed: the iterations after the first (which compiles kernels and allocates)

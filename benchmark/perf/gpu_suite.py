@@ -130,7 +130,7 @@ def _train(device, worlds, min_seconds, report):
         cfg = TrainConfig(env=EnvConfig(scene="one_iiwa", shield="braking", num_worlds=w, device=device),
                           iterations=1 + timed, save_every=10**6)
         stamps = []
-        with tempfile.TemporaryDirectory() as tmp:
+        with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as tmp:
             train(cfg, Path(tmp), progress=lambda d, n, r: stamps.append(time.perf_counter()))
         seconds = stamps[-1] - stamps[0]  # after the first iteration (compiling, allocating)
         rows.append({"worlds": w, "env_steps_per_s": timed * cfg.env_steps_per_iteration / seconds,

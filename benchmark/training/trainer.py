@@ -193,6 +193,9 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
         except _OutOfTime:
             pass
         finally:
+            writer = getattr(runner.logger, "writer", None)
+            if writer is not None and hasattr(writer, "close"):
+                writer.close()  # TensorBoard's SummaryWriter flushes in a thread of its own: done before returning
             log.flush()
     log.close()
     last = state["last"]
