@@ -106,3 +106,16 @@ def test_every_committed_policy_loads_and_runs(path):
     while len(env.finished) < 2:
         obs, *_ = env.step(policy(obs))
     assert all(np.isfinite(e.reward) for e in env.finished)
+
+
+def test_publish_copies_a_run_and_the_table_names_what_is_missing(tmp_path):
+    from benchmark import thesis
+
+    result = train(_reach(iterations=1), tmp_path / "run")
+    path = thesis.publish(tmp_path / "run", root=tmp_path / "policies")
+    assert path == tmp_path / "policies" / "one_iiwa-single-kinematic-s5" / "policy.pt"
+    summary = json.loads((path.parent / "summary.json").read_text())
+    assert summary["env_steps"] == result.env_steps and summary["seed"] == 5 and summary["device"] == "cpu"
+    assert not (path.parent / "checkpoints").exists()
+    text = thesis.markdown("4.3", [{"row": row, "ours": None} for row in thesis.TABLE_4_3])
+    assert text.count("not trained yet") == 8 and "| one iiwa, single target | 1.11 / not trained yet" in text
