@@ -229,7 +229,7 @@ def test_rendering_escapes_every_text_cell():
     assert "\\x1b[31m" in plain and "\\x0a" in plain and "\x1b" not in plain
     md = leaderboard.markdown([entry])
     row = md.splitlines()[2]
-    assert row.count("|") - row.count("\\|") == 12  # the cells' pipes escaped: still 11 columns
+    assert row.count("|") - row.count("\\|") == 14  # the cells' pipes escaped: still 13 columns
     assert "\\[bold red\\]x\\[/\\]\\\\x1b\\[31m\\|\\`\\<b\\>\\\\x0a" in row
     assert "\x1b" not in md and "<b>" not in md
     assert leaderboard.clean("\x9b\u202e\t") == "\\x9b\\u202e\\x09"  # C1, bidi override, tab
