@@ -99,7 +99,8 @@ class RunConfig:
         return hashlib.sha1(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:12]
 
 
-def _provenance() -> dict:
+def provenance() -> dict:
+    """The shieldbench version and git commit of the code that runs (each row carries them)."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -185,7 +186,7 @@ def run_row(cfg: RunConfig, seed: int, progress=None) -> dict:
         "device": cfg.device, "config_hash": cfg.hash(), "benchmark_version": BENCHMARK_VERSION,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
-    return row | _provenance()
+    return row | provenance()
 
 
 # ----------------------------------------------------------------------------------------------------------------

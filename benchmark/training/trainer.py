@@ -63,7 +63,7 @@ def _set_rng_states(states: dict):
 def _provenance(cfg: TrainConfig) -> dict:
     from benchmark import machine, runner
 
-    prov = runner._provenance()
+    prov = runner.provenance()
     import rsl_rl  # noqa: F401  (its version)
     from importlib.metadata import version
 

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # What one lent-GPU session measures, in a few calls (see the README, "Measured figures"):
-#   bash benchmark/perf/gpu_session.sh OUT suite            # benchmark.perf.gpu_suite, every part
-#   bash benchmark/perf/gpu_session.sh OUT train MINUTES    # the official one_iiwa agent (4096 worlds)
-#   bash benchmark/perf/gpu_session.sh OUT resume MINUTES   # go on from its last checkpoint
+#   bash scripts/gpu_session.sh OUT suite            # benchmark.perf.gpu_suite, every part
+#   bash scripts/gpu_session.sh OUT train MINUTES    # the official one_iiwa agent (4096 worlds)
+#   bash scripts/gpu_session.sh OUT resume MINUTES   # go on from its last checkpoint
 # after .gpu/pN/install.sh (warp, newton, mujoco, rsl-rl into /tmp/site) and with the CUDA kernels compiled ahead
 # into .gpu_cache/kernels (python -m benchmark.perf.cuda_cache --cache .gpu_cache/kernels, then once more with
 # --parts train: a second process, which is how the training command loads them). Logs and the run go to OUT.
