@@ -107,7 +107,8 @@ def markdown(table: str, results: list[dict]) -> str:
              "step; regenerate with `shieldbench thesis --table 4.3`.",
              "",
              "| configuration | target points/s, all arms: thesis / ours | per arm: thesis / ours | closest distance "
-             "(cm): thesis / ours | adjustment rate: thesis / ours | collisions (ours) | training budget (ours) |",
+             "(cm): thesis / ours (closest of any episode; mean of the episodes' closest) | adjustment rate: thesis / "
+             "ours | collisions (ours) | training budget (ours) |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
     for e in results:
         row, ours = e["row"], e["ours"]
@@ -120,8 +121,8 @@ def markdown(table: str, results: list[dict]) -> str:
         b = e.get("budget") or {}
         budget = (f"{b['env_steps']:.2e} env steps, {b['wall_clock_s'] / 60:.0f} min on {b['device']}"
                   if b else "-")
-        closest = ours["closest_distance"] * 100
+        closest = f"{ours['closest_distance_min'] * 100:.2f} (mean {ours['closest_distance'] * 100:.2f})"
         lines.append(f"| {row.label} | {row.total:.2f} / {ours['targets_per_second']:.2f} | {thesis_arms} / {arms} | "
-                     f"{row.closest_cm:.2f} / {closest:.2f} | {row.adjustment_pct:.1f} % / "
+                     f"{row.closest_cm:.2f} / {closest} | {row.adjustment_pct:.1f} % / "
                      f"{ours['adjustment_rate'] * 100:.1f} % | {ours['collision_any'] * 100:.1f} % | {budget} |")
     return "\n".join(lines) + "\n"
