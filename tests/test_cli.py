@@ -55,6 +55,7 @@ def test_default_suite_writes_a_new_folder_and_deletes_nothing(tmp_path, monkeyp
 
     calls = []
     monkeypatch.setattr(run_module, "SUITE_DIR", tmp_path / "suite")
+    real_run_cmd = run_module.run_cmd
     monkeypatch.setattr(run_module, "run_cmd", lambda **kw: calls.append(kw))
     (tmp_path / "suite").mkdir()
     mine = tmp_path / "suite" / "one_iiwa.csv"
@@ -65,6 +66,10 @@ def test_default_suite_writes_a_new_folder_and_deletes_nothing(tmp_path, monkeyp
     first, second = (c["out"] for c in calls)
     assert first != second and first.parent == second.parent == tmp_path / "suite"
     assert re.fullmatch(r"\d{8}T\d{6}Z(-\d+)?", first.name) and calls[0]["resume"]
+    # every option of `run` is given (a typer default left out would arrive as an OptionInfo object)
+    import inspect
+
+    assert set(calls[0]) == set(inspect.signature(real_run_cmd).parameters)
     assert mine.read_text() == "not written by the suite\n"
     assert "new folder results/suite/<UTC date and time>/ (nothing is deleted)" in " ".join(
         runner.invoke(app, ["--help"]).output.split())

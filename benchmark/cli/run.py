@@ -193,4 +193,4 @@ def default_suite(ctx: typer.Context):
     console.print(f"writing to {out}", markup=False, highlight=False)
     run_cmd(scene=SUITE_SCENES, shield=SUITE_SHIELDS, policy=SUITE_POLICIES, task="reach", targets="single",
             episodes=32, seeds="0", worlds=32, device="cpu", fidelity="kinematic", judge_samples=24,
-            episode_seconds=8.0, out=out, resume=True)
+            episode_seconds=8.0, shield_option=[], out=out, resume=True)
