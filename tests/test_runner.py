@@ -1,6 +1,7 @@
 """The benchmark runner: rows, resume, atomic writes, leaderboard, plots, bad input."""
 
 import csv
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -89,3 +90,22 @@ def test_cli_run_and_unknown_names(tmp_path):
     assert result.exit_code == 2 and "unknown shield 'teleport'" in result.output
     result = CliRunner().invoke(app, ["run", "--scene", "moon"])
     assert result.exit_code == 2 and "unknown scene 'moon'" in result.output
+
+
+def test_ab_worktrees_are_named_by_the_commit_they_hold(tmp_path):
+    """`benchmark.perf.ab`: HEAD~1 today is another commit than HEAD~1 after the next commit, so a worktree is
+    found again by its resolved hash, never by the name it was asked for."""
+    import subprocess
+
+    from benchmark.perf import ab
+
+    root = Path(__file__).resolve().parents[1]
+    sha = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    path = ab.worktree("HEAD", tmp_path)
+    try:
+        assert path.name == sha[:12]
+        here = subprocess.run(["git", "-C", str(path), "rev-parse", "HEAD"], capture_output=True, text=True).stdout
+        assert here.strip() == sha and ab.worktree(sha, tmp_path) == path
+    finally:
+        subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(path)], capture_output=True)

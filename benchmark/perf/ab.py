@@ -31,10 +31,18 @@ NUMBER = re.compile(r"[0-9.]+e[+-][0-9]+|[0-9]+\\.[0-9]+|[0-9]+")
 
 
 def worktree(commit: str, workdir: Path) -> Path:
-    path = workdir / commit.replace("/", "_")
-    if not path.exists():
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "-f", "--detach", str(path), commit], check=True,
-                       capture_output=True)
+    """A worktree at `commit`, named by its resolved hash: a name like HEAD or HEAD~1 means another commit after
+    every new commit, so a worktree is never reused by name alone."""
+    sha = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--verify", f"{commit}^{{commit}}"], check=True,
+                         capture_output=True, text=True).stdout.strip()
+    path = workdir / sha[:12]
+    if path.exists():
+        here = subprocess.run(["git", "-C", str(path), "rev-parse", "HEAD"], capture_output=True, text=True).stdout
+        if here.strip() == sha:
+            return path
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(path)], capture_output=True)
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "-f", "--detach", str(path), sha], check=True,
+                   capture_output=True)
     return path
 
 
