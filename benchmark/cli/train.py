@@ -102,6 +102,7 @@ def perf_train(
     device: str = typer.Option("cpu", help="Warp and torch device"),
     iterations: int = typer.Option(3, min=1, help="timed PPO iterations per world count (after one warm-up)"),
     fidelity: str = typer.Option("kinematic", help="kinematic or dynamic"),
+    judge_samples: int = typer.Option(24, help="poses the training environment's judge checks per step"),
     out: Path = typer.Option(None, help="also write the figures to this JSON file"),
 ):
     """Training throughput: env steps per second including PPO updates (rsl-rl), per world count."""
@@ -115,7 +116,8 @@ def perf_train(
 
     rows = []
     for w in parse_ints(worlds):
-        env = _env_config(scene, "reach", "single", shield, [], None, w, device, 0, fidelity, "actual", 24, 8.0)
+        env = _env_config(scene, "reach", "single", shield, [], None, w, device, 0, fidelity, "actual", judge_samples,
+                          8.0)
         cfg = TrainConfig(env=env, iterations=1 + iterations, save_every=10**6)
         with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as tmp:
             stamps = []
@@ -125,8 +127,8 @@ def perf_train(
         steps = iterations * cfg.env_steps_per_iteration
         rows.append({"worlds": w, "env_steps_per_s": steps / seconds, "seconds_per_iteration": seconds / iterations})
     where = machine.describe(device)
-    table = Table(title=f"PPO training throughput, {scene}, {shield} shield, {fidelity} fidelity, updates "
-                        f"included\n{where}")
+    table = Table(title=f"PPO training throughput, {scene}, {shield} shield, {fidelity} fidelity, judge "
+                        f"{judge_samples} per step, updates included\n{where}")
     for col in ("worlds", "env steps/s", "s per iteration"):
         table.add_column(col, justify="right")
     for r in rows:
@@ -135,6 +137,7 @@ def perf_train(
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({"scene": scene, "shield": shield, "device": device, "fidelity": fidelity,
+                                   "judge_samples": judge_samples,
                                    "machine": where, "rows": rows}, indent=1) + "\n")
 
 
