@@ -125,6 +125,18 @@ def fail_closed(d: float):
 BOUND_MARGIN = wp.constant(1.0e-5)  # m: far above the float32 rounding of a bound over coordinates of a few metres
 
 
+@wp.func
+def capsule_pair_lower_bound(a0: wp.vec3, a1: wp.vec3, ra: float, b0: wp.vec3, b1: wp.vec3, rb: float):
+    """A cheap lower bound on two capsules' distance: their segments' bounding spheres (branch and bound)."""
+    return wp.length(0.5 * (a0 + a1 - b0 - b1)) - 0.5 * (wp.length(a1 - a0) + wp.length(b1 - b0)) - ra - rb
+
+
+@wp.func
+def capsule_box_lower_bound(a0: wp.vec3, a1: wp.vec3, ra: float, center: wp.vec3, half: wp.vec3):
+    """A cheap lower bound on a capsule's distance to a box: both bounding spheres (branch and bound)."""
+    return wp.length(0.5 * (a0 + a1) - center) - 0.5 * wp.length(a1 - a0) - wp.length(half) - ra
+
+
 @wp.kernel
 def min_distances_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1: wp.array2d(dtype=wp.vec3),
                          moving_p0: wp.array2d(dtype=wp.vec3), moving_p1: wp.array2d(dtype=wp.vec3),
@@ -162,8 +174,7 @@ def min_distances_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1:
         best = best_moving
         if self_pair:
             best = best_self
-        lower = wp.length(0.5 * (a0 + a1 - b0 - b1)) - 0.5 * (wp.length(a1 - a0) + wp.length(b1 - b0)) \
-            - geo.capsule_radius[i] - geo.capsule_radius[j]
+        lower = capsule_pair_lower_bound(a0, a1, geo.capsule_radius[i], b0, b1, geo.capsule_radius[j])
         if not (lower >= best + BOUND_MARGIN):
             d = distance.segment_segment_distance(a0, a1, b0, b1) - geo.capsule_radius[i] - geo.capsule_radius[j]
             d = fail_closed(d)
@@ -180,8 +191,7 @@ def min_distances_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1:
         b = geo.cb[k][1]
         a0 = p0[pose, i]
         a1 = p1[pose, i]
-        lower = wp.length(0.5 * (a0 + a1) - geo.box_center[b]) - 0.5 * wp.length(a1 - a0) \
-            - wp.length(geo.box_half[b]) - geo.capsule_radius[i]
+        lower = capsule_box_lower_bound(a0, a1, geo.capsule_radius[i], geo.box_center[b], geo.box_half[b])
         if not (lower >= best_static + BOUND_MARGIN):
             d = fail_closed(distance.segment_box_distance(a0, a1, geo.box_center[b], geo.box_rotation[b],
                                                           geo.box_half[b]) - geo.capsule_radius[i])

@@ -147,8 +147,7 @@ def bound_kernel(tree: TreeArrays, geo: collision.GeometryArrays, links: wp.arra
         c1 = p1[n, j]
         # branch and bound (as collision.min_distances_kernel): a pair whose bounding-sphere lower bound can lower
         # neither the midpoint minimum nor the bound is skipped; the results are those of the full loop
-        lower = wp.length(0.5 * (a0 + a1 - c0 - c1)) - 0.5 * (wp.length(a1 - a0) + wp.length(c1 - c0)) \
-            - geo.capsule_radius[i] - geo.capsule_radius[j]
+        lower = collision.capsule_pair_lower_bound(a0, a1, geo.capsule_radius[i], c0, c1, geo.capsule_radius[j])
         if lower >= mid + collision.BOUND_MARGIN and \
                 lower - disp[n, i] - disp[n, j] - float(DISTANCE_MARGIN) >= best + collision.BOUND_MARGIN:
             continue
@@ -166,8 +165,8 @@ def bound_kernel(tree: TreeArrays, geo: collision.GeometryArrays, links: wp.arra
         bx = geo.cb[k][1]
         a0 = p0[n, i]
         a1 = p1[n, i]
-        lower = wp.length(0.5 * (a0 + a1) - geo.box_center[bx]) - 0.5 * wp.length(a1 - a0) \
-            - wp.length(geo.box_half[bx]) - geo.capsule_radius[i]
+        lower = collision.capsule_box_lower_bound(a0, a1, geo.capsule_radius[i], geo.box_center[bx],
+                                                  geo.box_half[bx])
         if lower >= mid + collision.BOUND_MARGIN and \
                 lower - disp[n, i] - float(DISTANCE_MARGIN) >= best + collision.BOUND_MARGIN:
             continue

@@ -63,9 +63,9 @@ def _set_rng_states(states: dict):
 def _provenance(cfg: TrainConfig) -> dict:
     from benchmark import machine, runner
 
-    prov = runner.provenance()
-    import rsl_rl  # noqa: F401  (its version)
     from importlib.metadata import version
+
+    prov = runner.provenance()
 
     return prov | {"device": cfg.env.device, "machine": machine.describe(cfg.env.device),
                    "torch": torch.__version__, "rsl_rl": version("rsl-rl-lib"), "warp": version("warp-lang"),
