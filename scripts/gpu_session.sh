@@ -12,6 +12,9 @@ MODE=$2
 MINUTES=${3:-4}
 export PYTHONPATH=/tmp/site:$PWD GIT_PYTHON_REFRESH=quiet
 mkdir -p "$OUT"
+# ARMAR-6's description (PyPI `armar`, 150 MB with its visual meshes) travels as .gpu/armar: the URDF and the
+# meshes it names, made by `python -m benchmark.perf.armar_subset .gpu/armar` here (a call carries 64 MiB).
+[ -d .gpu/armar/armar ] && cp -r .gpu/armar/armar /tmp/site/
 nvidia-smi -L > "$OUT/gpu.txt" 2>&1
 RUN=runs/one_iiwa-single-braking-s0
 if [ "$MODE" = suite ]; then

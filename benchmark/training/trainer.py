@@ -53,11 +53,12 @@ def _rng_states() -> dict:
 
 
 def _set_rng_states(states: dict):
-    torch.set_rng_state(states["torch"])
+    # RNG states are CPU byte tensors; a checkpoint loaded with map_location="cuda" moved them to the GPU.
+    torch.set_rng_state(states["torch"].cpu())
     np.random.set_state(states["numpy"])
     random.setstate(states["python"])
     if states.get("cuda") is not None and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(states["cuda"])
+        torch.cuda.set_rng_state_all([s.cpu() for s in states["cuda"]])
 
 
 def _provenance(cfg: TrainConfig) -> dict:
