@@ -29,6 +29,7 @@ import numpy as np
 import warp as wp
 
 from scenes.scene import Scene
+from shields import certified
 from shields.base import ShieldConfig, ShieldResult
 from shields.kinematic import KinematicShield
 from shields.kinematic.kernels import kernels_for
@@ -150,6 +151,23 @@ def _valid_samples_kernel(rest_step: wp.array(dtype=wp.int32), checks: int, step
     """Samples worth checking: up to and including the step that comes to rest."""
     r = wp.tid()
     valid[r] = wp.min(rest_step[r] + 1, steps) * checks
+
+
+_CERTIFY_UNCERTIFIED = wp.constant(certified.UNCERTIFIED)
+_REASON_UNCERTIFIED = wp.constant(int(Reason.UNCERTIFIED))
+
+
+@wp.kernel
+def _apply_certificate_kernel(ok: wp.array(dtype=wp.int32), why: wp.array(dtype=wp.int32),
+                              safe: wp.array(dtype=wp.int32), reason: wp.array(dtype=wp.int32)):
+    """A rollout the sampled check passed and the certified check did not becomes unsafe, with its reason."""
+    r = wp.tid()
+    if safe[r] != 0 and ok[r] == 0:
+        safe[r] = 0
+        if why[r] == _CERTIFY_UNCERTIFIED:
+            reason[r] = _REASON_UNCERTIFIED
+        else:
+            reason[r] = why[r]
 
 
 @wp.kernel
@@ -400,7 +418,7 @@ class BrakingShield:
                   device=self.device)
         self.last = Rollouts(safe, reason, min_d, braking, out_q, out_qd, out_qdd)
         if self.certified:
-            self._certify(self.last, q, qd, qdd, cand2, c, rest)
+            self._certify(self.last, q, qd, qdd, cand2, c, valid)
         return self.last
 
     def coefficients(self, q, qd, qdd, candidates: wp.array, num_candidates: int = 1) -> wp.array:
@@ -413,22 +431,16 @@ class BrakingShield:
                   outputs=[coef], device=self.device)
         return coef
 
-    def _certify(self, roll: Rollouts, q, qd, qdd, cand2, c: int, rest: wp.array):
+    def _certify(self, roll: Rollouts, q, qd, qdd, cand2, c: int, intervals: wp.array):
         """The certified check (shields/certified.py) of the rollouts the sampled check passed, over the same
-        horizon (up to and including the step that comes to rest); a rollout that fails it becomes unsafe."""
-        from shields import certified
-
+        horizon (intervals: the sample intervals up to and including the step that comes to rest); a rollout that
+        fails it becomes unsafe. On the device throughout (one host read per subdivision level)."""
         coef = self.coefficients(q, qd, qdd, cand2, c)
-        safe = roll.safe.numpy().astype(bool)
-        intervals = np.minimum(rest.numpy() + 1, self.steps) * self.checks_per_step
-        cert = certified.certify(self.scene, coef, intervals, safe, self.checks_per_step, self.dt,
-                                 self.safety_distance, self.certify_depth)
-        reason = roll.reason.numpy()
-        lost = safe & ~cert.ok
-        reason[lost] = np.where(cert.why[lost] == certified.UNCERTIFIED, int(Reason.UNCERTIFIED), cert.why[lost])
-        roll.safe.assign(wp.array((safe & cert.ok).astype(np.int32), dtype=wp.int32, device=self.device))
-        roll.reason.assign(wp.array(reason.astype(np.int32), dtype=wp.int32, device=self.device))
-        roll.certified_bound = wp.array(cert.bound.astype(np.float32), dtype=wp.float32, device=self.device)
+        cert = certified.certify_device(self.scene, coef, intervals, roll.safe, self.checks_per_step, self.dt,
+                                        self.safety_distance, self.certify_depth)
+        wp.launch(_apply_certificate_kernel, dim=roll.safe.shape[0], inputs=[cert.ok, cert.why],
+                  outputs=[roll.safe, roll.reason], device=self.device)
+        roll.certified_bound = cert.bound
         roll.coefficients = coef
         roll.certified_items = cert.items_per_level
 

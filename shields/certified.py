@@ -29,7 +29,8 @@ safety distance makes it unsafe with that pair's category. Moving obstacles are 
 pairs stay sampled by the braking shield).
 
 `interval_bounds` (Warp) and `interval_bounds_reference` (NumPy float64) evaluate the bound of given intervals;
-`certify` runs the adaptive subdivision for a batch of rollouts (host loop over levels only).
+`certify_device` runs the adaptive subdivision for a batch of rollouts on the device (host loop over levels
+only, one host read per level); `certify` is its NumPy-in, NumPy-out form.
 """
 
 from __future__ import annotations
@@ -196,20 +197,14 @@ def bound_kernel(tree: TreeArrays, geo: collision.GeometryArrays, links: wp.arra
     out_mid_category[n] = mid_cat
 
 
-def interval_bounds(scene, coef: wp.array, rollout, step, num, den: int, dt: float):
-    """Warp: per item (rollout, step, num) the bound over [dt num / den, dt (num + 1) / den] of that step.
-    coef: (R, steps, J) vec4 (p, v, a, jerk). Returns NumPy (bound, bound category, midpoint distance, midpoint
-    category, Delta (items, num_q))."""
+def _bounds(scene, coef: wp.array, rollout: wp.array, step: wp.array, num: wp.array, den: int, dt: float):
+    """`interval_bounds` on device arrays: (bound, bound category, midpoint distance, midpoint category, Delta)."""
     device = scene.device
-    n = len(rollout)
-    if n == 0:
-        z = np.zeros(0)
-        return z, z.astype(np.int32), z, z.astype(np.int32), np.zeros((0, scene.tree.num_q))
-    ints = [wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=device) for x in (rollout, step, num)]
+    n = rollout.shape[0]
     num_q = scene.tree.num_q
     q_mid = wp.zeros((n, num_q), dtype=wp.float32, device=device)
     delta = wp.zeros((n, num_q), dtype=wp.float32, device=device)
-    wp.launch(midpoint_kernel, dim=(n, coef.shape[2]), inputs=[coef, *ints, int(den), float(dt)],
+    wp.launch(midpoint_kernel, dim=(n, coef.shape[2]), inputs=[coef, rollout, step, num, int(den), float(dt)],
               outputs=[q_mid, delta], device=device)
     geo = scene.device_geometry(include_moving=False)
     tree = scene.device_tree
@@ -221,67 +216,204 @@ def interval_bounds(scene, coef: wp.array, rollout, step, num, den: int, dt: flo
     wp.launch(collision.place_capsules_kernel, dim=n, inputs=[tree, geo, q_mid, 1, no_skip],
               outputs=[links, p0, p1], device=device)
     disp = wp.empty((n, caps), dtype=wp.float32, device=device)
-    outs = [wp.empty(n, dtype=t, device=device) for t in (wp.float32, wp.int32, wp.float32, wp.int32)]
-    wp.launch(bound_kernel, dim=n, inputs=[tree, geo, links, p0, p1, delta, disp], outputs=outs, device=device)
-    return tuple(o.numpy() for o in outs) + (delta.numpy(),)
+    bound, bound_cat, mid, mid_cat = (wp.empty(n, dtype=t, device=device)
+                                      for t in (wp.float32, wp.int32, wp.float32, wp.int32))
+    wp.launch(bound_kernel, dim=n, inputs=[tree, geo, links, p0, p1, delta, disp],
+              outputs=[bound, bound_cat, mid, mid_cat], device=device)
+    return bound, bound_cat, mid, mid_cat, delta
+
+
+def interval_bounds(scene, coef: wp.array, rollout, step, num, den: int, dt: float):
+    """Warp: per item (rollout, step, num) the bound over [dt num / den, dt (num + 1) / den] of that step.
+    coef: (R, steps, J) vec4 (p, v, a, jerk). Returns NumPy (bound, bound category, midpoint distance, midpoint
+    category, Delta (items, num_q))."""
+    n = len(rollout)
+    if n == 0:
+        z = np.zeros(0)
+        return z, z.astype(np.int32), z, z.astype(np.int32), np.zeros((0, scene.tree.num_q))
+    ints = [wp.array(np.asarray(x, np.int32), dtype=wp.int32, device=scene.device) for x in (rollout, step, num)]
+    return tuple(x.numpy() for x in _bounds(scene, coef, *ints, den, dt))
+
+
+@wp.kernel
+def _first_items_kernel(todo: wp.array(dtype=wp.int32), intervals: wp.array(dtype=wp.int32),
+                        end: wp.array(dtype=wp.int32), checks: int, item_rollout: wp.array(dtype=wp.int32),
+                        item_step: wp.array(dtype=wp.int32), item_num: wp.array(dtype=wp.int32)):
+    """Level 0: rollout r's intervals s = 0 .. intervals[r] - 1 at end[r] - count + s (end: inclusive scan of the
+    counts), so items are ordered by rollout, then interval, as a host loop would list them."""
+    r, s = wp.tid()
+    count = int(0)
+    if todo[r] != 0:
+        count = intervals[r]
+    if s < count:
+        n = end[r] - count + s
+        item_rollout[n] = r
+        item_step[n] = s // checks
+        item_num[n] = s % checks
+
+
+@wp.kernel
+def _judge_items_kernel(item_rollout: wp.array(dtype=wp.int32), bound: wp.array(dtype=wp.float32),
+                        mid: wp.array(dtype=wp.float32), safety: float, status: wp.array(dtype=wp.int32),
+                        first_violation: wp.array(dtype=wp.int32), rollout_bound: wp.array(dtype=wp.float32)):
+    """Per item: 1 certified (its bound is folded into the rollout's minimum), 2 its midpoint pose violates the
+    safety distance (the rollout's first such item is kept: it names the reason), 0 still open."""
+    n = wp.tid()
+    r = item_rollout[n]
+    if mid[n] < safety:
+        status[n] = 2
+        wp.atomic_min(first_violation, r, n)
+    elif bound[n] >= safety:
+        status[n] = 1
+        wp.atomic_min(rollout_bound, r, bound[n])
+    else:
+        status[n] = 0
+
+
+@wp.kernel
+def _violations_kernel(item_rollout: wp.array(dtype=wp.int32), status: wp.array(dtype=wp.int32),
+                       mid_category: wp.array(dtype=wp.int32), first_violation: wp.array(dtype=wp.int32),
+                       ok: wp.array(dtype=wp.int32), why: wp.array(dtype=wp.int32)):
+    n = wp.tid()
+    r = item_rollout[n]
+    if status[n] == 2:
+        ok[r] = 0  # every violating item writes the same value
+        if first_violation[r] == n:
+            why[r] = 1 + wp.max(mid_category[n], 0)
+
+
+@wp.kernel
+def _open_items_kernel(item_rollout: wp.array(dtype=wp.int32), status: wp.array(dtype=wp.int32),
+                       ok: wp.array(dtype=wp.int32), keep: wp.array(dtype=wp.int32)):
+    """An item is split further when it is open and its rollout has no violation (ok after this level's)."""
+    n = wp.tid()
+    keep[n] = int(status[n] == 0 and ok[item_rollout[n]] != 0)
+
+
+@wp.kernel
+def _uncertified_kernel(item_rollout: wp.array(dtype=wp.int32), keep: wp.array(dtype=wp.int32),
+                        ok: wp.array(dtype=wp.int32), why: wp.array(dtype=wp.int32)):
+    """Deepest level: a rollout with an item still open is not certified (same values from every such item)."""
+    n = wp.tid()
+    if keep[n] != 0:
+        r = item_rollout[n]
+        ok[r] = 0
+        why[r] = UNCERTIFIED
+
+
+@wp.kernel
+def _split_items_kernel(keep: wp.array(dtype=wp.int32), end: wp.array(dtype=wp.int32),
+                        item_rollout: wp.array(dtype=wp.int32), item_step: wp.array(dtype=wp.int32),
+                        item_num: wp.array(dtype=wp.int32), new_rollout: wp.array(dtype=wp.int32),
+                        new_step: wp.array(dtype=wp.int32), new_num: wp.array(dtype=wp.int32)):
+    """A kept item becomes its two halves, in place of order (end: inclusive scan of keep)."""
+    n = wp.tid()
+    if keep[n] != 0:
+        k = 2 * (end[n] - 1)
+        for half in range(2):
+            new_rollout[k + half] = item_rollout[n]
+            new_step[k + half] = item_step[n]
+            new_num[k + half] = 2 * item_num[n] + half
+
+
+@wp.kernel
+def _finish_kernel(ok: wp.array(dtype=wp.int32), rollout_bound: wp.array(dtype=wp.float32)):
+    r = wp.tid()
+    if ok[r] == 0:
+        rollout_bound[r] = wp.nan
+    elif rollout_bound[r] == wp.inf:
+        rollout_bound[r] = float(FAR)
+
+
+def _last(end: wp.array) -> int:
+    """The last element of an inclusive scan: how many items there are (the level's one host read)."""
+    return int(end[end.shape[0] - 1:].numpy()[0]) if end.shape[0] else 0
 
 
 @dataclasses.dataclass
 class Certificate:
     """Per rollout: ok (every interval certified), why (0 ok; 1 + category of a midpoint that violates the safety
-    distance, i.e. the braking shield's SELF / STATIC codes; UNCERTIFIED when the depth limit was reached), bound (min certified lower bound over
-    its intervals, m; NaN where not certified), and counts of evaluated intervals per level."""
+    distance, i.e. the braking shield's SELF / STATIC codes; UNCERTIFIED when the depth limit was reached), bound
+    (min certified lower bound over its intervals, m; NaN where not certified), and counts of evaluated intervals
+    per level. Arrays are Warp arrays on the scene's device from `certify_device`, NumPy from `certify`."""
 
-    ok: np.ndarray
-    why: np.ndarray
-    bound: np.ndarray
+    ok: np.ndarray | wp.array
+    why: np.ndarray | wp.array
+    bound: np.ndarray | wp.array
     items_per_level: list
+
+
+def certify_device(scene, coef: wp.array, intervals: wp.array, todo: wp.array, checks: int, dt: float,
+                   safety: float, depth: int) -> Certificate:
+    """Adaptive certification of the rollouts with todo[r] != 0 (int32, R) with intervals[r] (int32) sample
+    intervals each (interval s: step s // checks, [dt (s % checks) / checks, dt (s % checks + 1) / checks] of it).
+    Everything stays on the device: per level one batch of kernels over the compacted list of open (rollout,
+    interval) items (prefix scans keep their order) and one host read, the number of items of the next level."""
+    device = scene.device
+    rollouts = todo.shape[0]
+    ok = wp.clone(todo)
+    why = wp.zeros(rollouts, dtype=wp.int32, device=device)
+    bound = wp.full(rollouts, wp.inf, dtype=wp.float32, device=device)
+    first_violation = wp.empty(rollouts, dtype=wp.int32, device=device)
+    counts = wp.empty(rollouts, dtype=wp.int32, device=device)
+    wp.launch(_counts_kernel, dim=rollouts, inputs=[todo, intervals], outputs=[counts], device=device)
+    end = wp.empty_like(counts)
+    wp.utils.array_scan(counts, end, inclusive=True)
+    n = _last(end)
+    most = coef.shape[1] * checks  # intervals[r] <= steps x checks (the rollout's horizon)
+    items = [wp.empty(n, dtype=wp.int32, device=device) for _ in range(3)]
+    if n:
+        wp.launch(_first_items_kernel, dim=(rollouts, most), inputs=[todo, intervals, end, int(checks)],
+                  outputs=items, device=device)
+    per_level = []
+    for level in range(depth + 1):
+        if n == 0:
+            break
+        per_level.append(n)
+        b, _, mid, mid_cat, _ = _bounds(scene, coef, *items, checks * 2 ** level, dt)
+        status = wp.empty(n, dtype=wp.int32, device=device)
+        first_violation.fill_(2 ** 31 - 1)
+        wp.launch(_judge_items_kernel, dim=n, inputs=[items[0], b, mid, float(safety)],
+                  outputs=[status, first_violation, bound], device=device)
+        wp.launch(_violations_kernel, dim=n, inputs=[items[0], status, mid_cat, first_violation],
+                  outputs=[ok, why], device=device)
+        keep = wp.empty(n, dtype=wp.int32, device=device)
+        wp.launch(_open_items_kernel, dim=n, inputs=[items[0], status, ok], outputs=[keep], device=device)
+        if level == depth:
+            wp.launch(_uncertified_kernel, dim=n, inputs=[items[0], keep], outputs=[ok, why], device=device)
+            break
+        end = wp.empty_like(keep)
+        wp.utils.array_scan(keep, end, inclusive=True)
+        children = 2 * _last(end)
+        new = [wp.empty(children, dtype=wp.int32, device=device) for _ in range(3)]
+        if children:
+            wp.launch(_split_items_kernel, dim=n, inputs=[keep, end, *items], outputs=new, device=device)
+        items, n = new, children
+    wp.launch(_finish_kernel, dim=rollouts, inputs=[ok], outputs=[bound], device=device)
+    return Certificate(ok, why, bound, per_level)
+
+
+@wp.kernel
+def _counts_kernel(todo: wp.array(dtype=wp.int32), intervals: wp.array(dtype=wp.int32),
+                   counts: wp.array(dtype=wp.int32)):
+    r = wp.tid()
+    counts[r] = 0
+    if todo[r] != 0:
+        counts[r] = intervals[r]
 
 
 def certify(scene, coef: wp.array, intervals: np.ndarray, todo: np.ndarray, checks: int, dt: float,
             safety: float, depth: int) -> Certificate:
-    """Adaptive certification of rollouts `todo` (bool, R) with intervals[r] sample intervals each (interval s:
-    step s // checks, [dt (s % checks) / checks, dt (s % checks + 1) / checks] of it). One batch of kernels per
-    level over the compacted list of open (rollout, interval) items; no loop over rollouts or intervals."""
-    rollouts = len(todo)
-    ok = np.asarray(todo, bool).copy()
-    why = np.zeros(rollouts, np.int32)
-    bound = np.full(rollouts, np.inf)
-    rows = np.nonzero(ok)[0]
-    counts = np.asarray(intervals)[rows].astype(np.int64)
-    r = np.repeat(rows, counts)
-    s = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    k, num = s // checks, s % checks
-    per_level = []
-    for level in range(depth + 1):
-        if len(r) == 0:
-            break
-        per_level.append(len(r))
-        den = checks * 2 ** level
-        b, _, mid, mid_cat, _ = interval_bounds(scene, coef, r, k, num, den, dt)
-        violated = mid < safety
-        hit = np.unique(r[violated])
-        if len(hit):
-            # a real pose closer than the safety distance: unsafe for that pair's category
-            first = np.nonzero(violated)[0]
-            _, at = np.unique(r[first], return_index=True)
-            ok[hit] = False
-            why[hit] = 1 + np.maximum(mid_cat[first[at]], 0)
-        good = (b >= safety) & ~violated
-        np.minimum.at(bound, r[good], b[good])
-        open_ = ~good & ~violated & ok[r]
-        if level == depth:
-            lost = np.unique(r[open_])
-            ok[lost] = False
-            why[lost] = UNCERTIFIED
-            break
-        keep = open_ & ok[r]
-        r, k, num = (np.repeat(x[keep], 2) for x in (r, k, num))
-        num = 2 * num + np.tile([0, 1], len(num) // 2)
-        alive = ok[r]
-        r, k, num = r[alive], k[alive], num[alive]
-    bound = np.where(ok, np.where(np.isinf(bound), FAR, bound), np.nan)
-    return Certificate(ok, why, bound, per_level)
+    """`certify_device` with NumPy in and out: todo (bool, R), intervals (R,); ok as bool."""
+    device = scene.device
+    intervals = np.asarray(intervals)
+    if intervals.size and (intervals.min() < 0 or intervals.max() > coef.shape[1] * checks):
+        raise ValueError(f"intervals must lie in [0, steps x checks = {coef.shape[1] * checks}], got "
+                         f"{intervals.min()}..{intervals.max()}")
+    as_int = lambda x: wp.array(np.asarray(x).astype(np.int32), dtype=wp.int32, device=device)  # noqa: E731
+    cert = certify_device(scene, coef, as_int(intervals), as_int(np.asarray(todo, bool)), checks, dt, safety, depth)
+    return Certificate(cert.ok.numpy().astype(bool), cert.why.numpy(), cert.bound.numpy().astype(np.float64),
+                       cert.items_per_level)
 
 
 # ---------------------------------------------------------------------------------------------------------------
