@@ -104,7 +104,8 @@ def markdown(table: str, results: list[dict]) -> str:
              "Thesis: Table 4.3 (agents trained with PPO behind the braking shield, 900 episodes of 8 s, 1 cm safety "
              "distance). Ours: the committed policy of each row (`results/policies/<row>/`), evaluated on "
              f"{EVAL_EPISODES} episodes of 8 s with the braking shield (certified check), judged at 24 poses per "
-             "step; regenerate with `shieldbench thesis --table 4.3`.",
+             "step; regenerate with `shieldbench thesis --table 4.3`. Training budget: env steps and the run's own "
+             "wall-clock (`results/policies/<row>/summary.json` says how and where each was trained).",
              "",
              "| configuration | target points/s, all arms: thesis / ours | per arm: thesis / ours | closest distance "
              "(cm): thesis / ours (closest of any episode; mean of the episodes' closest) | adjustment rate: thesis / "
@@ -112,12 +113,12 @@ def markdown(table: str, results: list[dict]) -> str:
              "| --- | --- | --- | --- | --- | --- | --- |"]
     for e in results:
         row, ours = e["row"], e["ours"]
-        thesis_arms = " / ".join(f"{x:.2f}" for x in row.per_arm)
+        thesis_arms = ", ".join(f"{x:.2f}" for x in row.per_arm)
         if ours is None:
             lines.append(f"| {row.label} | {row.total:.2f} / not trained yet | {thesis_arms} / - | "
                          f"{row.closest_cm:.2f} / - | {row.adjustment_pct:.1f} % / - | - | - |")
             continue
-        arms = ours["targets_per_second_per_arm"].replace(";", " / ")
+        arms = ", ".join(f"{float(x):.2f}" for x in str(ours["targets_per_second_per_arm"]).split(";"))
         b = e.get("budget") or {}
         budget = (f"{b['env_steps']:.2e} env steps, {b['wall_clock_s'] / 60:.0f} min on {b['device']}"
                   if b else "-")

@@ -109,3 +109,23 @@ def test_ab_worktrees_are_named_by_the_commit_they_hold(tmp_path):
         assert here.strip() == sha and ab.worktree(sha, tmp_path) == path
     finally:
         subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(path)], capture_output=True)
+
+
+def test_ab_says_why_when_the_command_fails(tmp_path):
+    """A failed run measures nothing: `benchmark.perf.ab` stops with the command's error instead of printing an
+    empty comparison (a scene list given to --scene once produced an A/B with no rows and no error)."""
+    import subprocess
+
+    from benchmark.perf import ab
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        with pytest.raises(SystemExit) as stop:
+            ab.main(["--a", "HEAD", "--b", "HEAD", "--reps", "1", "--workdir", str(tmp_path), "--",
+                     "perf", "braking", "--scene", "no_such_scene"])
+        assert "failed at A" in str(stop.value) and "unknown scene 'no_such_scene'" in str(stop.value)
+    finally:
+        for tree in tmp_path.iterdir():
+            if tree.is_dir():
+                subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(tree)],
+                               capture_output=True)

@@ -71,8 +71,12 @@ def main(argv=None):
     best: dict[str, dict[str, list[float]]] = {"A": {}, "B": {}}
     for _ in range(args.reps):
         for name, tree in trees.items():
-            out = subprocess.run([sys.executable, str(script), str(tree), *command], capture_output=True, text=True,
-                                 cwd=tree).stdout
+            proc = subprocess.run([sys.executable, str(script), str(tree), *command], capture_output=True, text=True,
+                                  cwd=tree)
+            if proc.returncode != 0:  # a failed run measures nothing: say why instead of printing an empty A/B
+                sys.exit(f"the command failed at {name} ({tree}), exit {proc.returncode}:\n"
+                         f"{(proc.stdout + proc.stderr)[-2000:]}")
+            out = proc.stdout
             for key, values in table_rows(out).items():
                 old = best[name].get(key)
                 best[name][key] = values if old is None else [max(x, y) for x, y in zip(old, values)]
