@@ -1,4 +1,4 @@
-"""The thesis' trained-agent tables beside ours: `shieldbench thesis --table 4.3`.
+"""The thesis' trained-agent tables beside ours: `shieldbench thesis --table 4.3|4.4|4.5`.
 
 Each row of a table names a configuration (scene, targets, shield, fidelity, what the reward measures) and the
 thesis' figures; ours come from the committed policy of that configuration, `results/policies/<name>/policy.pt`
@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import shutil
 from pathlib import Path
 
@@ -49,7 +50,59 @@ TABLE_4_3 = (
     Row("ARMAR-6, alternating", "armar6", "alternating", 1.55, (0.78, 0.77), 0.62, 1.7),
     Row("ARMAR-6, simultaneous", "armar6", "simultaneous", 2.20, (0.98, 1.22), 0.21, 7.0),
 )
-TABLES = {"4.3": TABLE_4_3}
+
+
+@dataclasses.dataclass(frozen=True)
+class Ablation:
+    """A row of Table 4.4 or 4.5: an agent (a committed policy's folder under results/policies/, "random", or None
+    while it is not trained yet: `needs` says what training it takes) evaluated with a shield, and the thesis'
+    figures: target points/s, episodes with collision (%), and the table's third column (%; None for "-")."""
+
+    label: str
+    scene: str
+    targets: str
+    agent: str | None
+    shield: str
+    thesis_targets: float
+    thesis_collisions_pct: float
+    thesis_third_pct: float | None
+    shield_options: tuple = ()  # ((field, value), ...) of the shield's config
+    env_options: tuple = ()  # ((field, value), ...) of EnvConfig
+    needs: str = ""
+
+
+_TORQUE_60 = (("measure_torque", True), ("torque_limit_scale", 0.6))  # Table 4.5: tau_max reduced by 40 %
+_TORQUE_CHECK_60 = (("torque_check", True), ("torque_scale", 0.6))
+_UNSHIELDED = "an agent trained with the kinematic shield only (no collision avoidance), reward on the actual " \
+              "robot (dynamic fidelity)"
+TABLE_4_4 = (  # ARMAR-6, simultaneous targets
+    Ablation("random agent, no collision avoidance", "armar6", "simultaneous", "random", "kinematic", 0.01, 75.0,
+             None),
+    Ablation("trained and evaluated without collision avoidance, actual values", "armar6", "simultaneous", None,
+             "kinematic", 2.32, 64.8, None, needs=_UNSHIELDED),
+    Ablation("trained without, evaluated with collision avoidance, actual values", "armar6", "simultaneous", None,
+             "braking", 1.86, 0.0, 23.0, needs=_UNSHIELDED),
+    Ablation("trained and evaluated with collision avoidance, actual values", "armar6", "simultaneous", None,
+             "braking", 2.01, 0.0, 9.1, needs="an agent trained behind the braking shield under dynamic fidelity, "
+                                              "reward on the actual robot"),
+    Ablation("trained and evaluated with collision avoidance, setpoints", "armar6", "simultaneous",
+             "armar6-simultaneous-braking-s0", "braking", 2.20, 0.0, 7.0),
+)
+TABLE_4_5 = (  # torque limits reduced by 40 %, judged on the setpoints' inverse dynamics
+    Ablation("one iiwa: trained and evaluated considering collisions only", "one_iiwa", "single",
+             "one_iiwa-single-braking-s0", "braking", 1.11, 0.0, 52.3, env_options=_TORQUE_60),
+    Ablation("one iiwa: trained considering collisions, evaluated with the torque check", "one_iiwa", "single",
+             "one_iiwa-single-braking-s0", "braking", 1.03, 0.0, 0.0, shield_options=_TORQUE_CHECK_60,
+             env_options=_TORQUE_60),
+    Ablation("two iiwas, alternating: trained and evaluated considering collisions only", "two_iiwas",
+             "alternating", "two_iiwas-alternating-braking-s0", "braking", 1.05, 0.0, 84.3, env_options=_TORQUE_60),
+    Ablation("two iiwas, alternating: trained considering collisions, evaluated with the torque check", "two_iiwas",
+             "alternating", "two_iiwas-alternating-braking-s0", "braking", 0.77, 0.0, 0.0,
+             shield_options=_TORQUE_CHECK_60, env_options=_TORQUE_60),
+)
+TABLES = {"4.3": TABLE_4_3, "4.4": TABLE_4_4, "4.5": TABLE_4_5}
+THIRD_COLUMN = {"4.4": ("action adjustment rate", "adjustment_rate"),
+                "4.5": ("episodes with torque violations", "torque_violation")}
 
 
 def policy_file(row: Row, root: Path = POLICIES_DIR) -> Path:
@@ -77,17 +130,19 @@ def publish(run_dir: Path, root: Path = POLICIES_DIR) -> Path:
 
 
 def evaluate(table: str, out: Path = THESIS_DIR, device: str = "cpu", worlds: int = 300, progress=None,
-             root: Path = POLICIES_DIR) -> list[dict]:
+             root: Path = POLICIES_DIR, episodes: int = EVAL_EPISODES) -> list[dict]:
     """Evaluate every row of `table` that has a policy (900 episodes, stored under `out`); one dict per row."""
     from benchmark import runner
 
+    if table != "4.3":
+        return [_evaluate_ablation(row, out, device, worlds, progress, root, episodes) for row in TABLES[table]]
     results = []
     for row in TABLES[table]:
         path = policy_file(row, root)
         entry = {"row": row, "ours": None, "policy": path}
         if path.is_file():
             cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=f"ppo:{path}",
-                                        targets=row.targets, episodes=EVAL_EPISODES, worlds=worlds, device=device)
+                                        targets=row.targets, episodes=episodes, worlds=worlds, device=device)
             runner.run(cfg, [EVAL_SEED], out, resume=True, progress=progress)
             mine = [r for r in runner.read_rows(out / f"{row.scene}.csv")
                     if r["config_hash"] == cfg.hash() and r["seed"] == EVAL_SEED]
@@ -98,7 +153,66 @@ def evaluate(table: str, out: Path = THESIS_DIR, device: str = "cpu", worlds: in
     return results
 
 
+def _evaluate_ablation(row: Ablation, out: Path, device: str, worlds: int, progress, root: Path,
+                       episodes: int) -> dict:
+    from benchmark import registry, runner
+
+    entry = {"row": row, "ours": None, "policy": None}
+    if row.agent is None:
+        return entry
+    policy = row.agent
+    if row.agent != "random":
+        path = root / row.agent / "policy.pt"
+        if not path.is_file():
+            return entry
+        policy, entry["policy"] = f"ppo:{path}", path
+    shield_config = registry.shield_config(row.shield, **dict(row.shield_options)) if row.shield_options else None
+    cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=policy, targets=row.targets,
+                                episodes=episodes, worlds=worlds, device=device, shield_config=shield_config,
+                                **dict(row.env_options))
+    runner.run(cfg, [EVAL_SEED], out, resume=True, progress=progress)
+    mine = [r for r in runner.read_rows(out / f"{row.scene}.csv")
+            if r["config_hash"] == cfg.hash() and r["seed"] == EVAL_SEED]
+    entry["ours"] = mine[-1]
+    return entry
+
+
+def _ablation_markdown(table: str, results: list[dict]) -> str:
+    third, column = THIRD_COLUMN[table]
+    what = {"4.4": "ARMAR-6 with simultaneous targets, with and without the braking shield in training and "
+                   "evaluation",
+            "4.5": "torque limits reduced by 40 %; the agents of Table 4.3 (trained with the collision check only) "
+                   "evaluated without and with the torque check (`torque_check=true, torque_scale=0.6`); ours judge "
+                   "the torques the setpoints need (inverse dynamics at the judge's 24 poses per step) against "
+                   "0.6 tau_max"}[table]
+    lines = [f"# Thesis Table {table} beside shieldbench", "",
+             f"Thesis: Table {table} ({what}; 900 episodes of 8 s). Ours: 900 episodes of 8 s, kinematic fidelity, "
+             f"judged at 24 poses per step; regenerate with `shieldbench thesis --table {table}`.", "",
+             f"| configuration | target points/s: thesis / ours | episodes with collision: thesis / ours | {third}: "
+             "thesis / ours | agent (ours) |",
+             "| --- | --- | --- | --- | --- |"]
+    pct = lambda x: "-" if x is None else f"{x:.1f} %"  # noqa: E731
+    for e in results:
+        row, ours = e["row"], e["ours"]
+        if ours is None:
+            missing = row.needs or f"no policy in results/policies/{row.agent}/"
+            lines.append(f"| {row.label} | {row.thesis_targets:.2f} / - | {pct(row.thesis_collisions_pct)} / - | "
+                         f"{pct(row.thesis_third_pct)} / - | not trained yet: {missing} |")
+            continue
+        mine = ours[column]
+        mine = "-" if mine is None or (isinstance(mine, float) and math.isnan(mine)) else f"{100 * mine:.1f} %"
+        if row.shield == "kinematic" and column == "adjustment_rate":
+            mine = "-"  # nothing to adjust without a collision check
+        agent = row.agent if row.agent == "random" else f"`{row.agent}`"
+        lines.append(f"| {row.label} | {row.thesis_targets:.2f} / {ours['targets_per_second']:.2f} | "
+                     f"{pct(row.thesis_collisions_pct)} / {100 * ours['collision_any']:.1f} % | "
+                     f"{pct(row.thesis_third_pct)} / {mine} | {agent} |")
+    return "\n".join(lines) + "\n"
+
+
 def markdown(table: str, results: list[dict]) -> str:
+    if table != "4.3":
+        return _ablation_markdown(table, results)
     lines = [f"# Thesis Table {table} beside shieldbench",
              "",
              "Thesis: Table 4.3 (agents trained with PPO behind the braking shield, 900 episodes of 8 s, 1 cm safety "

@@ -119,3 +119,31 @@ def test_publish_copies_a_run_and_the_table_names_what_is_missing(tmp_path):
     assert not (path.parent / "checkpoints").exists()
     text = thesis.markdown("4.3", [{"row": row, "ours": None} for row in thesis.TABLE_4_3])
     assert text.count("not trained yet") == 8 and "| one iiwa, single target | 1.11 / not trained yet" in text
+
+
+def test_ablation_tables_evaluate_committed_agents_and_name_what_is_missing(tmp_path):
+    """Tables 4.4 and 4.5: rows whose agent is not trained say which training they need; the others run through
+    the runner with their shield and judge options (here: a missing policy folder, and a short random row)."""
+    from benchmark import thesis
+
+    missing = thesis.evaluate("4.4", tmp_path, root=tmp_path / "no_policies", episodes=4, worlds=4)
+    assert [e["ours"] is None for e in missing] == [False, True, True, True, True]  # random needs no policy
+    text = thesis.markdown("4.4", missing)
+    assert text.count("not trained yet") == 4 and "dynamic fidelity" in text
+    row = missing[0]["ours"]
+    assert row["policy"] == "random" and row["episodes"] == 4 and row["shield"] == "kinematic"
+    assert "| random agent, no collision avoidance | 0.01 / " in text
+
+
+def test_torque_limit_scale_scales_the_judge_and_keeps_old_hashes():
+    from benchmark.envs import EnvConfig, make_env
+
+    base = EnvConfig(scene="one_iiwa")
+    assert "torque_limit_scale" not in base.identity()  # rows stored before the field existed keep their hashes
+    reduced = base.replace(torque_limit_scale=0.6, measure_torque=True)
+    assert reduced.hash() != base.hash() and reduced.identity()["torque_limit_scale"] == 0.6
+    env = make_env(reduced)
+    np.testing.assert_allclose(env._tau_max.numpy(), 0.6 * env.scene.limits.torque_max, rtol=1e-6)
+    for bad in (0.0, 1.5, float("nan"), True):
+        with pytest.raises(ValueError, match="torque_limit_scale"):
+            base.replace(torque_limit_scale=bad)

@@ -52,6 +52,11 @@ def run_cmd(
     shield_option: list[str] = typer.Option([], "--shield-option",
                                             help="NAME=VALUE: a field of the shields' configs (repeatable), e.g. "
                                                  "torque_check=true or certified=false"),
+    measure_torque: bool = typer.Option(None, "--measure-torque/--no-measure-torque",
+                                        help="judge torques (default: only under dynamic fidelity; under kinematic "
+                                             "fidelity the inverse dynamics of the setpoints)"),
+    torque_limit_scale: float = typer.Option(1.0, help="the judge's torque limits as a share of tau_max (Table 4.5: "
+                                                       "0.6; match the braking shield's torque_scale)"),
     out: Path = typer.Option(Path("results"), help="directory of the <scene>.csv files"),
     resume: bool = typer.Option(True, help="skip rows already in the CSV (same configuration, benchmark version "
                                            "and seed); --no-resume reruns them and replaces their rows"),
@@ -81,7 +86,8 @@ def run_cmd(
         configs = [runner.RunConfig.make(scene=s, shield=sh, policy=p, task=task, targets=targets, episodes=episodes,
                                          worlds=worlds, device=device, fidelity=fidelity,
                                          judge_samples=judge_samples, episode_seconds=episode_seconds,
-                                         shield_config=shield_configs[sh])
+                                         shield_config=shield_configs[sh], measure_torque=measure_torque,
+                                         torque_limit_scale=torque_limit_scale)
                    for s in scene_list for sh in shield_list for p in policy_list]
     except ValueError as err:
         fail(str(err))
@@ -193,4 +199,5 @@ def default_suite(ctx: typer.Context):
     console.print(f"writing to {out}", markup=False, highlight=False)
     run_cmd(scene=SUITE_SCENES, shield=SUITE_SHIELDS, policy=SUITE_POLICIES, task="reach", targets="single",
             episodes=32, seeds="0", worlds=32, device="cpu", fidelity="kinematic", judge_samples=24,
-            episode_seconds=8.0, shield_option=[], out=out, resume=True)
+            episode_seconds=8.0, shield_option=[], measure_torque=None, torque_limit_scale=1.0, out=out,
+            resume=True)

@@ -17,6 +17,11 @@ _PLURAL = {"task": "tasks", "targets": "target modes", "shield": "shields", "fid
            "penalty": "penalties", "human_policy": "human policies"}
 
 
+# Fields added after benchmark version 3's rows were stored, with their defaults: left out of the identity (and so
+# of the config hash) while they have them.
+_ADDED_LATER = {"torque_limit_scale": 1.0}
+
+
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
     scene: str  # a scene of `scenes.names()`
@@ -41,6 +46,9 @@ class EnvConfig:
     # what the reach reward measures the tips on: the actual robot (its positions at the step's end; the setpoints
     # under kinematic fidelity) or the setpoints (Table 4.4 trains with both under dynamic fidelity)
     reward_on: str = "actual"
+    # the torque limits the judge applies, as a share of each drive's tau_max (Table 4.5 reduces them by 40 %: 0.6;
+    # the braking shield's torque_scale should then match); torque violations are measured with measure_torque
+    torque_limit_scale: float = 1.0
 
     def __post_init__(self):
         import scenes
@@ -72,6 +80,10 @@ class EnvConfig:
             raise ValueError(f"judge_samples: under dynamic fidelity the actual robot is simulated at {sub} "
                              f"sub-steps per decision; judge_samples must divide it or be a multiple of it (the "
                              f"actual positions between sub-steps interpolated linearly), got {self.judge_samples}")
+        if isinstance(self.torque_limit_scale, bool) or not (isinstance(self.torque_limit_scale, (int, float))
+                                                               and 0 < self.torque_limit_scale <= 1):
+            raise ValueError(f"torque_limit_scale must be a share of tau_max in (0, 1], got "
+                             f"{self.torque_limit_scale!r}")
         if self.reward_on not in ("actual", "setpoints"):
             raise ValueError(f"unknown reward_on {self.reward_on!r}; valid: actual, setpoints")
         if self.shield_config is not None:
@@ -97,6 +109,9 @@ class EnvConfig:
         """What decides the results, except the seed: the fields, the shield's config resolved."""
         d = dataclasses.asdict(self)
         d.pop("seed")
+        for name, default in _ADDED_LATER.items():  # rows stored before these fields existed keep their hashes
+            if d[name] == default:
+                d.pop(name)
         d["shield_config"] = dataclasses.asdict(self.resolved_shield_config)
         return d
 

@@ -75,7 +75,7 @@ class BatchedEnv:
         self.kinematic = KinematicShield(scene.limits, self.dt, device=self.device, dtype=np.float32)
         self.measure_torque = (scene.fidelity == "dynamic") if config.measure_torque is None \
             else bool(config.measure_torque)
-        self._limit_arrays(scene)
+        self._limit_arrays(scene, config.torque_limit_scale)
         self.tips = scene.tips
         self.num_arms = len(self.tips)
         self.num_targets = 0 if self.task == "velocity" else \
@@ -95,8 +95,9 @@ class BatchedEnv:
         self._obs = wp.zeros((self.num_worlds, self.observation_size), dtype=wp.float32, device=self.device)
         self.reset()
 
-    def _limit_arrays(self, scene: Scene):
-        """The joints' normalisation (observations, penalties) and the kinematic-violation thresholds."""
+    def _limit_arrays(self, scene: Scene, torque_limit_scale: float):
+        """The joints' normalisation (observations, penalties), the kinematic-violation thresholds and the judge's
+        torque limits."""
         lim = scene.limits
         finite = np.isfinite(lim.position_min)
         mid = np.where(finite, 0.5 * (np.where(finite, lim.position_min, 0) + np.where(finite, lim.position_max, 0)),
@@ -110,7 +111,9 @@ class BatchedEnv:
         self._p_lo = f32(np.where(finite, lim.position_min, -1e30) - 1e-4)
         self._p_hi = f32(np.where(finite, lim.position_max, 1e30) + 1e-4)
         self._v_max = f32(np.maximum(lim.velocity_max, -lim.velocity_min) * (1 + 1e-4))
-        self._tau_max = f32(lim.torque_max if lim.torque_max is not None else np.full(self.num_actions, np.inf))
+        # the judge's torque limits (EnvConfig.torque_limit_scale x tau_max)
+        self._tau_max = f32(lim.torque_max * torque_limit_scale if lim.torque_max is not None
+                            else np.full(self.num_actions, np.inf))
 
     # The setpoints and the targets' goal poses, as agents read them.
     @property
