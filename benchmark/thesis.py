@@ -1,4 +1,4 @@
-"""The thesis' trained-agent tables beside ours: `shieldbench thesis --table 4.3|4.4|4.5`.
+"""The thesis' trained-agent tables beside ours: `shieldbench thesis --table 3.1|4.3|4.4|4.5`.
 
 Each row of a table names a configuration (scene, targets, shield, fidelity, what the reward measures) and the
 thesis' figures; ours come from the committed policy of that configuration, `results/policies/<name>/policy.pt`
@@ -14,6 +14,8 @@ import json
 import math
 import shutil
 from pathlib import Path
+
+from benchmark import velocity_max
 
 POLICIES_DIR = Path("results/policies")
 THESIS_DIR = Path("results/thesis")
@@ -100,13 +102,44 @@ TABLE_4_5 = (  # torque limits reduced by 40 %, judged on the setpoints' inverse
              "alternating", "two_iiwas-alternating-braking-s0", "braking", 0.77, 0.0, 0.0,
              shield_options=_TORQUE_CHECK_60, env_options=_TORQUE_60),
 )
-TABLES = {"4.3": TABLE_4_3, "4.4": TABLE_4_4, "4.5": TABLE_4_5}
+
+
+@dataclasses.dataclass(frozen=True)
+class VelocityRow:
+    """A row of Table 3.1 (velocity maximisation, one iiwa): a trained agent behind `shield` at `frequency`."""
+
+    label: str
+    frequency: int
+    shield: str  # "kinematic" (the proposed mapping), "penalty_soft", "penalty_hard"
+    thesis_mean_velocity: float
+    thesis_max_velocity: float
+    thesis_max_position: float
+    thesis_violation_pct: float
+    seed: int = 0
+
+    @property
+    def name(self) -> str:
+        return f"one_iiwa-velocity-{self.frequency}hz-{self.shield}-s{self.seed}"
+
+
+_SHIELD_LABELS = {"kinematic": "proposed mapping", "penalty_soft": "soft penalties", "penalty_hard": "hard penalties"}
+TABLE_3_1 = tuple(VelocityRow(f"{hz} Hz, {_SHIELD_LABELS[shield]}", hz, shield, *figures)
+                  for hz in (240, 20) for shield, figures in velocity_max.THESIS_TRAINED[hz].items())
+VELOCITY_TRAJECTORIES = 1000  # Table 3.1: 1000 trajectories of 5 s
+TABLES = {"3.1": TABLE_3_1, "4.3": TABLE_4_3, "4.4": TABLE_4_4, "4.5": TABLE_4_5}
 THIRD_COLUMN = {"4.4": ("action adjustment rate", "adjustment_rate"),
                 "4.5": ("episodes with torque violations", "torque_violation")}
 
 
 def policy_file(row: Row, root: Path = POLICIES_DIR) -> Path:
     return root / row.name / "policy.pt"
+
+
+def policy_name(env: dict) -> str:
+    """A policy's folder under results/policies/ from its environment config: scene, target mode (reach) or task
+    and decision frequency (velocity, Table 3.1 trains at 240 and 20 Hz), shield, seed."""
+    what = env["targets"] if env["task"] == "reach" else f"{env['task']}-{round(1 / env['dt'])}hz"
+    return f"{env['scene']}-{what}-{env['shield']}-s{env['seed']}"
 
 
 def publish(run_dir: Path, root: Path = POLICIES_DIR) -> Path:
@@ -117,7 +150,7 @@ def publish(run_dir: Path, root: Path = POLICIES_DIR) -> Path:
     run_dir = Path(run_dir)
     _, meta = pf.load(run_dir / "policy.pt")
     env = meta["env"]
-    name = f"{env['scene']}-{env['targets'] if env['task'] == 'reach' else env['task']}-{env['shield']}-s{env['seed']}"
+    name = policy_name(env)
     dest = root / name
     dest.mkdir(parents=True, exist_ok=True)
     for f in ("policy.pt", "config.json", "progress.json"):
@@ -134,6 +167,8 @@ def evaluate(table: str, out: Path = THESIS_DIR, device: str = "cpu", worlds: in
     """Evaluate every row of `table` that has a policy (900 episodes, stored under `out`); one dict per row."""
     from benchmark import runner
 
+    if table == "3.1":
+        return [_evaluate_velocity(row, out, device, root, episodes) for row in TABLES[table]]
     if table != "4.3":
         return [_evaluate_ablation(row, out, device, worlds, progress, root, episodes) for row in TABLES[table]]
     results = []
@@ -177,6 +212,60 @@ def _evaluate_ablation(row: Ablation, out: Path, device: str, worlds: int, progr
     return entry
 
 
+def _evaluate_velocity(row: VelocityRow, out: Path, device: str, root: Path, episodes: int) -> dict:
+    """Table 3.1: the row's committed agent on `velocity_max.run_policy` (1000 trajectories of 5 s unless
+    `episodes` says fewer); results kept in OUT/table_3_1.json per row and policy file, so that a rerun only
+    evaluates what changed."""
+    from benchmark.agents.ppo import file_digest
+
+    entry = {"row": row, "ours": None, "policy": None}
+    path = root / row.name / "policy.pt"
+    if not path.is_file():
+        return entry
+    trajectories = min(VELOCITY_TRAJECTORIES, episodes)
+    store = out / "table_3_1.json"
+    stored = json.loads(store.read_text()) if store.is_file() else {}
+    key = f"{row.name}:{file_digest(path)}:{trajectories}"
+    if key not in stored:
+        result = velocity_max.run_policy(f"ppo:{path}", row.frequency, row.shield, trajectories=trajectories,
+                                         seed=EVAL_SEED, device=device)
+        stored[key] = dataclasses.asdict(result)
+        out.mkdir(parents=True, exist_ok=True)
+        store.write_text(json.dumps(stored, indent=1, sort_keys=True) + "\n")  # after every row: none is lost
+    entry["ours"], entry["policy"] = stored[key], path
+    summary = path.parent / "summary.json"
+    entry["budget"] = json.loads(summary.read_text()) if summary.is_file() else None
+    return entry
+
+
+def _velocity_markdown(results: list[dict]) -> str:
+    lines = ["# Thesis Table 3.1 beside shieldbench", "",
+             "Velocity maximisation, one iiwa (section 3.5.1, eq. 3.15), agents trained with PPO: the proposed "
+             "mapping (kinematic shield) vs the static mapping onto [a_min, a_max] with soft or hard penalties "
+             "(`penalty_soft`, `penalty_hard`). Thesis: 1000 trajectories of 5 s. Ours: the committed policy of each "
+             "row (`results/policies/<row>/`), 1000 trajectories of 5 s from the environment's start (at rest, a "
+             "random collision-free pose); velocities and positions normalised, extremes in continuous time "
+             "(float64); a violation is any position or velocity limit exceeded by more than 1e-6. Regenerate with "
+             "`shieldbench thesis --table 3.1`.", "",
+             "| configuration | mean velocity: thesis / ours | max velocity: thesis / ours | max position: thesis / "
+             "ours | violation rate: thesis / ours | training budget (ours) |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for e in results:
+        row, ours = e["row"], e["ours"]
+        if ours is None:
+            lines.append(f"| {row.label} | {row.thesis_mean_velocity:.2f} / not trained yet | "
+                         f"{row.thesis_max_velocity:.2f} / - | {row.thesis_max_position:.2f} / - | "
+                         f"{row.thesis_violation_pct:.1f} % / - | - |")
+            continue
+        b = e.get("budget") or {}
+        budget = f"{b['env_steps']:.2e} env steps, {b['wall_clock_s'] / 60:.0f} min on {b['device']}" if b else "-"
+        lines.append(f"| {row.label} | {row.thesis_mean_velocity:.2f} / {ours['mean_velocity']:.2f} | "
+                     f"{row.thesis_max_velocity:.2f} / {ours['max_velocity']:.2f} | "
+                     f"{row.thesis_max_position:.2f} / {ours['max_position']:.2f} | "
+                     f"{row.thesis_violation_pct:.1f} % / {100 * ours['violation_rate']:.1f} % | {budget} |")
+    return "\n".join(lines) + "\n"
+
+
 def _ablation_markdown(table: str, results: list[dict]) -> str:
     third, column = THIRD_COLUMN[table]
     what = {"4.4": "ARMAR-6 with simultaneous targets, with and without the braking shield in training and "
@@ -211,6 +300,8 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
 
 
 def markdown(table: str, results: list[dict]) -> str:
+    if table == "3.1":
+        return _velocity_markdown(results)
     if table != "4.3":
         return _ablation_markdown(table, results)
     lines = [f"# Thesis Table {table} beside shieldbench",

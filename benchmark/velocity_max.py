@@ -99,3 +99,49 @@ def run(frequency: int, trajectories: int = 1000, seconds: float = 5.0, seed: in
     violated = ((max_p > 1.0 + 1e-6) | (max_v > 1.0 + 1e-6)).any(axis=1)
     return Result(frequency, trajectories, float(np.mean(speed_sum / steps)), float(max_v.max()),
                   float(max_p.max()), float(violated.mean()), optimal_mean_velocity(shield.limits))
+
+
+# Table 3.1's trained rows (mapping, soft and hard penalties): mean velocity, max velocity, max position
+# (normalised), violation rate (%).
+THESIS_TRAINED = {240: {"kinematic": (0.91, 1.00, 1.00, 0.0), "penalty_soft": (0.51, 0.90, 1.25, 8.0),
+                        "penalty_hard": (0.71, 1.56, 1.43, 52.7)},
+                  20: {"kinematic": (0.88, 1.00, 1.00, 0.0), "penalty_soft": (0.44, 1.14, 0.93, 1.2),
+                       "penalty_hard": (0.58, 1.69, 1.14, 41.5)}}
+
+
+def run_policy(policy: str, frequency: int, shield: str, trajectories: int = 1000, seconds: float = 5.0,
+               seed: int = 0, device: str = "cpu", progress=None) -> Result:
+    """Table 3.1 for a trained agent (`policy`: "ppo:PATH", or "random"): `trajectories` worlds of the one_iiwa
+    velocity task behind `shield` ("kinematic": the proposed mapping; "penalty_soft" / "penalty_hard": actions
+    mapped onto [a_min, a_max], the penalty baselines), each one episode of `seconds` from the environment's start
+    (at rest, a random collision-free pose). The same figures as `run`: mean |v| / v_max over joints and steps,
+    largest normalised |v| and |p| in continuous time, share of trajectories violating a position or velocity
+    limit (float64, from the executed setpoints)."""
+    from benchmark.agents import make_policy
+    from benchmark.envs import EnvConfig, make_env
+
+    dt = 1.0 / frequency
+    env = make_env(EnvConfig(scene="one_iiwa", task="velocity", shield=shield, num_worlds=trajectories,
+                             device=device, seed=seed, dt=dt, episode_seconds=seconds, judge_samples=1))
+    lim = ref.Limits1D.from_joint_limits(env.scene.limits)
+    agent = make_policy(policy, env, seed=seed)
+    obs = env.observe()
+    steps = int(round(seconds * frequency))
+    shape = (trajectories, env.num_actions)
+    speed_sum, max_v, max_p = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+    half_p, mid_p = 0.5 * (lim.p_max - lim.p_min), 0.5 * (lim.p_max + lim.p_min)
+    half_v, mid_v = 0.5 * (lim.v_max - lim.v_min), 0.5 * (lim.v_max + lim.v_min)
+    for k in range(steps):
+        p, v, a = (x.numpy().astype(np.float64) for x in (env.q, env.qd, env.qdd))
+        obs, _, _, _, info = env.step(agent(obs))
+        a1 = info["qdd_next"].numpy().astype(np.float64)
+        p_lo, p_hi, v_lo, v_hi = ref.step_extremes(p, v, a, a1, dt)
+        max_p = np.maximum(max_p, np.maximum(p_hi - mid_p, mid_p - p_lo) / half_p)
+        max_v = np.maximum(max_v, np.maximum(v_hi - mid_v, mid_v - v_lo) / half_v)
+        _, v1, _ = ref.step(p, v, a, a1, dt)
+        speed_sum += np.abs(v1) / lim.v_max
+        if progress is not None:
+            progress(k + 1, steps)
+    violated = ((max_p > 1.0 + 1e-6) | (max_v > 1.0 + 1e-6)).any(axis=1)
+    return Result(frequency, trajectories, float(np.mean(speed_sum / steps)), float(max_v.max()),
+                  float(max_p.max()), float(violated.mean()), None)

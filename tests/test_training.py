@@ -147,3 +147,25 @@ def test_torque_limit_scale_scales_the_judge_and_keeps_old_hashes():
     for bad in (0.0, 1.5, float("nan"), True):
         with pytest.raises(ValueError, match="torque_limit_scale"):
             base.replace(torque_limit_scale=bad)
+
+
+def test_table_3_1_publishes_by_frequency_and_the_mapping_never_violates(tmp_path):
+    """A velocity agent is published under its decision frequency; Table 3.1's evaluation of an agent behind the
+    mapping finds no limit exceeded in continuous time, one behind the static mapping with penalties does."""
+    from benchmark import thesis, velocity_max
+
+    cfg = TrainConfig(env=EnvConfig(scene="one_iiwa", task="velocity", shield="kinematic", num_worlds=8, seed=5,
+                                    dt=0.05, episode_seconds=1.0, judge_samples=1), steps_per_iteration=8,
+                      iterations=1)
+    train(cfg, tmp_path / "run")
+    path = thesis.publish(tmp_path / "run", root=tmp_path / "policies")
+    assert path.parent.name == "one_iiwa-velocity-20hz-kinematic-s5"
+    (tmp_path / "policies" / "one_iiwa-velocity-20hz-kinematic-s0").symlink_to(path.parent)  # the table's seed
+    results = thesis.evaluate("3.1", tmp_path / "out", root=tmp_path / "policies", episodes=16)
+    mine = {e["row"].name: e["ours"] for e in results}
+    ours = mine.pop("one_iiwa-velocity-20hz-kinematic-s0")
+    assert ours["trajectories"] == 16 and ours["violation_rate"] == 0.0 and ours["max_velocity"] <= 1 + 1e-6
+    assert all(v is None for v in mine.values())
+    assert "| 20 Hz, proposed mapping | 0.88 / " in thesis.markdown("3.1", results)
+    unshielded = velocity_max.run_policy("random", 20, "penalty_hard", trajectories=16, seconds=2.0)
+    assert unshielded.violation_rate > 0.5 and unshielded.max_velocity > 1.0

@@ -142,7 +142,8 @@ def perf_train(
 
 
 def thesis_cmd(
-    table: str = typer.Option("4.3", help="the thesis table: 4.3 (trained agents behind the braking shield), 4.4 "
+    table: str = typer.Option("4.3", help="the thesis table: 3.1 (velocity maximisation: mapping vs penalties), "
+                                          "4.3 (trained agents behind the braking shield), 4.4 "
                                           "(ARMAR-6 with and without the shield), 4.5 (torque limits at 60 %)"),
     publish: Path = typer.Option(None, help="first copy this finished training run to results/policies/<row>/"),
     device: str = typer.Option("cpu", help="Warp device for the evaluation"),

@@ -21,6 +21,8 @@ def main(argv=None):
     p.add_argument("--fidelity", default="kinematic")
     p.add_argument("--judge-samples", type=int, default=24,
                    help="poses the training environment's judge checks per step (evaluations use 24 or more)")
+    p.add_argument("--dt", type=float, default=0.1, help="s between decisions (Table 3.1: 1/240 and 1/20)")
+    p.add_argument("--episode-seconds", type=float, default=8.0, help="episode length (Table 3.1: 5)")
     p.add_argument("--iterations", type=int, default=2000)
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget of this call")
     p.add_argument("--kernel-cache", type=Path, default=None)
@@ -38,7 +40,8 @@ def main(argv=None):
 
     cfg = TrainConfig(env=EnvConfig(scene=args.scene, task=args.task, targets=args.targets, shield=args.shield,
                                     num_worlds=args.worlds, device=args.device, seed=args.seed,
-                                    fidelity=args.fidelity, judge_samples=args.judge_samples),
+                                    fidelity=args.fidelity, judge_samples=args.judge_samples, dt=args.dt,
+                                    episode_seconds=args.episode_seconds),
                       iterations=args.iterations)
 
     def progress(done, total, r):
