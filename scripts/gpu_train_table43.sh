@@ -10,7 +10,7 @@ MINUTES=$2
 FLAG=${3:-}
 export PYTHONPATH=/tmp/site:$PWD GIT_PYTHON_REFRESH=quiet
 # 8 processes on 16 cores: each torch and OpenMP pool would otherwise take all 16 (on the 2-core CPU, two
-# training processes ran 6x faster with one thread each than with the default)
+# training processes ran several times faster with one thread each than with the default)
 export OMP_NUM_THREADS=2 MKL_NUM_THREADS=2
 mkdir -p "$OUT" runs/gpu
 [ -d .gpu/armar/armar ] && cp -r .gpu/armar/armar /tmp/site/
