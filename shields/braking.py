@@ -28,6 +28,7 @@ import math
 import numpy as np
 import warp as wp
 
+from scenes import collision
 from scenes.scene import Scene
 from shields import certified
 from shields.base import ShieldConfig, ShieldResult
@@ -245,7 +246,9 @@ def _choose_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.floa
 @dataclasses.dataclass
 class Rollouts:
     """The background rollouts of one check: per rollout (world x candidate) safe, reason, minimum distance
-    (m) and braking duration (s); the sampled setpoints (rollouts, samples, J) stay on the device."""
+    (m: the closest sampled distance; under the certified check without moving obstacles, where the samples are
+    not evaluated, the certified lower bound, NaN where not certified) and braking duration (s); the sampled
+    setpoints (rollouts, samples, J) stay on the device."""
 
     safe: wp.array
     reason: wp.array
@@ -362,6 +365,7 @@ class BrakingShield:
                                      device=self.device)
             self._refuse_unstandable_torque_limits()
         self.last: Rollouts | None = None
+        self._scratch: dict = {}  # read-only arrays reused across calls
 
     # ------------------------------------------------------------------------------------------------------
     @property
@@ -401,8 +405,16 @@ class BrakingShield:
         valid = wp.empty(rollouts, dtype=wp.int32, device=self.device)
         wp.launch(_valid_samples_kernel, dim=rollouts, inputs=[rest, self.checks_per_step, self.steps],
                   outputs=[valid], device=self.device)
-        dist = scene.distances(out_q, human_q=human_q, moving=moving, include_moving=self.check_moving,
-                               valid_samples=valid).distance
+        # The certified check bounds every self and static pair over every whole interval up to rest (the sample
+        # times included) for every rollout the other checks pass, so with no moving pair to sample the sampled
+        # distances would decide nothing more: they are skipped (the decisions are the same; `min_distance`
+        # becomes the certified lower bound).
+        certificate_only = self.certified and not (self.check_moving and scene.moving is not None)
+        if certificate_only:
+            dist = self._no_sampled_distances(rollouts)
+        else:
+            dist = scene.distances(out_q, human_q=human_q, moving=moving, include_moving=self.check_moving,
+                                   valid_samples=valid).distance
         excess = wp.full(rollouts, -1.0, dtype=wp.float32, device=self.device)
         if self.torque_check:
             tau = self._dynamics.torques(t_q, t_qd, t_qdd)
@@ -419,7 +431,17 @@ class BrakingShield:
         self.last = Rollouts(safe, reason, min_d, braking, out_q, out_qd, out_qdd)
         if self.certified:
             self._certify(self.last, q, qd, qdd, cand2, c, valid)
+            if certificate_only:
+                self.last.min_distance = self.last.certified_bound
         return self.last
+
+    def _no_sampled_distances(self, rollouts: int) -> wp.array:
+        """Distances of FAR at every sample (R, samples, 3 categories): nothing for `_decide_kernel` to reject."""
+        key = ("far", rollouts)
+        if key not in self._scratch:
+            self._scratch[key] = wp.full((rollouts, self.samples, 3), collision.FAR, dtype=wp.float32,
+                                         device=self.device)
+        return self._scratch[key]
 
     def coefficients(self, q, qd, qdd, candidates: wp.array, num_candidates: int = 1) -> wp.array:
         """The rollouts' polynomials (rollouts, steps, J) vec4 (p, v, a, jerk) per step (`_coefficients_kernel`);
