@@ -366,7 +366,6 @@ class BrakingShield:
             self._refuse_unstandable_torque_limits()
         self.last: Rollouts | None = None
         self._scratch: dict = {}  # read-only arrays reused across calls
-        self._certify_scratch = certified.Scratch(self.device)  # the certified check's work buffers
 
     # ------------------------------------------------------------------------------------------------------
     @property
@@ -460,7 +459,7 @@ class BrakingShield:
         fails it becomes unsafe. On the device throughout (one host read per subdivision level)."""
         coef = self.coefficients(q, qd, qdd, cand2, c)
         cert = certified.certify_device(self.scene, coef, intervals, roll.safe, self.checks_per_step, self.dt,
-                                        self.safety_distance, self.certify_depth, self._certify_scratch)
+                                        self.safety_distance, self.certify_depth)
         wp.launch(_apply_certificate_kernel, dim=roll.safe.shape[0], inputs=[cert.ok, cert.why],
                   outputs=[roll.safe, roll.reason], device=self.device)
         roll.certified_bound = cert.bound

@@ -197,58 +197,27 @@ def bound_kernel(tree: TreeArrays, geo: collision.GeometryArrays, links: wp.arra
     out_mid_category[n] = mid_cat
 
 
-class Scratch:
-    """Work buffers kept across calls (the braking shield holds one): `take(name, n, dtype, tail)` is a view of
-    the first n rows of buffer `name`, grown by doubling; valid until the next `take` of that name. Saves the
-    dozens of allocations per decision step that the subdivision's levels would otherwise make."""
-
-    def __init__(self, device):
-        self.device = device
-        self._buffers: dict = {}
-
-    def take(self, name: str, n: int, dtype, tail: tuple = ()) -> wp.array:
-        buf = self._buffers.get(name)
-        if buf is None or buf.shape[0] < n or buf.dtype != dtype or tuple(buf.shape[1:]) != tuple(tail):
-            capacity = max(n, 2 * buf.shape[0] if buf is not None else 0, 64)
-            buf = wp.zeros((capacity, *tail), dtype=dtype, device=self.device)  # zeros: see midpoint_kernel
-            self._buffers[name] = buf
-        return buf[:n]
-
-
-class _Fresh:
-    """`Scratch`'s interface with a new zeroed array on every take (one-off calls, tests)."""
-
-    def __init__(self, device):
-        self.device = device
-
-    def take(self, name: str, n: int, dtype, tail: tuple = ()) -> wp.array:
-        return wp.zeros((n, *tail), dtype=dtype, device=self.device)
-
-
-def _bounds(scene, coef: wp.array, rollout: wp.array, step: wp.array, num: wp.array, den: int, dt: float,
-            scratch: Scratch | None = None):
+def _bounds(scene, coef: wp.array, rollout: wp.array, step: wp.array, num: wp.array, den: int, dt: float):
     """`interval_bounds` on device arrays: (bound, bound category, midpoint distance, midpoint category, Delta)."""
     device = scene.device
-    take = (scratch or _Fresh(device)).take
     n = rollout.shape[0]
     num_q = scene.tree.num_q
-    # columns beyond coef's joints are never written, so a reused buffer keeps them at zero
-    q_mid = take("q_mid", n, wp.float32, (num_q,))
-    delta = take("delta", n, wp.float32, (num_q,))
+    q_mid = wp.zeros((n, num_q), dtype=wp.float32, device=device)
+    delta = wp.zeros((n, num_q), dtype=wp.float32, device=device)
     wp.launch(midpoint_kernel, dim=(n, coef.shape[2]), inputs=[coef, rollout, step, num, int(den), float(dt)],
               outputs=[q_mid, delta], device=device)
     geo = scene.device_geometry(include_moving=False)
     tree = scene.device_tree
     caps = len(scene.capsules.link)
-    links = take("links", n, wp.transform, (len(scene.tree.link_names),))
-    p0 = take("p0", n, wp.vec3, (caps,))
-    p1 = take("p1", n, wp.vec3, (caps,))
-    no_skip = take("no_skip", 0, wp.int32)
+    links = wp.empty((n, len(scene.tree.link_names)), dtype=wp.transform, device=device)
+    p0 = wp.empty((n, caps), dtype=wp.vec3, device=device)
+    p1 = wp.empty((n, caps), dtype=wp.vec3, device=device)
+    no_skip = wp.empty(0, dtype=wp.int32, device=device)
     wp.launch(collision.place_capsules_kernel, dim=n, inputs=[tree, geo, q_mid, 1, no_skip],
               outputs=[links, p0, p1], device=device)
-    disp = take("disp", n, wp.float32, (caps,))
-    bound, bound_cat, mid, mid_cat = (take(name, n, t) for name, t in (("bound", wp.float32), ("bound_cat", wp.int32),
-                                                                       ("mid", wp.float32), ("mid_cat", wp.int32)))
+    disp = wp.empty((n, caps), dtype=wp.float32, device=device)
+    bound, bound_cat, mid, mid_cat = (wp.empty(n, dtype=t, device=device)
+                                      for t in (wp.float32, wp.int32, wp.float32, wp.int32))
     wp.launch(bound_kernel, dim=n, inputs=[tree, geo, links, p0, p1, delta, disp],
               outputs=[bound, bound_cat, mid, mid_cat], device=device)
     return bound, bound_cat, mid, mid_cat, delta
@@ -375,26 +344,24 @@ class Certificate:
 
 
 def certify_device(scene, coef: wp.array, intervals: wp.array, todo: wp.array, checks: int, dt: float,
-                   safety: float, depth: int, scratch: Scratch | None = None) -> Certificate:
+                   safety: float, depth: int) -> Certificate:
     """Adaptive certification of the rollouts with todo[r] != 0 (int32, R) with intervals[r] (int32) sample
     intervals each (interval s: step s // checks, [dt (s % checks) / checks, dt (s % checks + 1) / checks] of it).
     Everything stays on the device: per level one batch of kernels over the compacted list of open (rollout,
     interval) items (prefix scans keep their order) and one host read, the number of items of the next level."""
     device = scene.device
-    take = (scratch or _Fresh(device)).take
     rollouts = todo.shape[0]
-    ok = wp.clone(todo)  # ok, why and bound are the result: fresh arrays
+    ok = wp.clone(todo)
     why = wp.zeros(rollouts, dtype=wp.int32, device=device)
     bound = wp.full(rollouts, wp.inf, dtype=wp.float32, device=device)
-    first_violation = take("first_violation", rollouts, wp.int32)
-    counts = take("counts", rollouts, wp.int32)
+    first_violation = wp.empty(rollouts, dtype=wp.int32, device=device)
+    counts = wp.empty(rollouts, dtype=wp.int32, device=device)
     wp.launch(_counts_kernel, dim=rollouts, inputs=[todo, intervals], outputs=[counts], device=device)
-    end = take("end", rollouts, wp.int32)
+    end = wp.empty_like(counts)
     wp.utils.array_scan(counts, end, inclusive=True)
     n = _last(end)
     most = coef.shape[1] * checks  # intervals[r] <= steps x checks (the rollout's horizon)
-    # the current level's items and the next level's alternate between two sets of buffers
-    items = [take(f"items0_{i}", n, wp.int32) for i in range(3)]
+    items = [wp.empty(n, dtype=wp.int32, device=device) for _ in range(3)]
     if n:
         wp.launch(_first_items_kernel, dim=(rollouts, most), inputs=[todo, intervals, end, int(checks)],
                   outputs=items, device=device)
@@ -403,22 +370,22 @@ def certify_device(scene, coef: wp.array, intervals: wp.array, todo: wp.array, c
         if n == 0:
             break
         per_level.append(n)
-        b, _, mid, mid_cat, _ = _bounds(scene, coef, *items, checks * 2 ** level, dt, scratch)
-        status = take("status", n, wp.int32)
+        b, _, mid, mid_cat, _ = _bounds(scene, coef, *items, checks * 2 ** level, dt)
+        status = wp.empty(n, dtype=wp.int32, device=device)
         first_violation.fill_(2 ** 31 - 1)
         wp.launch(_judge_items_kernel, dim=n, inputs=[items[0], b, mid, float(safety)],
                   outputs=[status, first_violation, bound], device=device)
         wp.launch(_violations_kernel, dim=n, inputs=[items[0], status, mid_cat, first_violation],
                   outputs=[ok, why], device=device)
-        keep = take("keep", n, wp.int32)
+        keep = wp.empty(n, dtype=wp.int32, device=device)
         wp.launch(_open_items_kernel, dim=n, inputs=[items[0], status, ok], outputs=[keep], device=device)
         if level == depth:
             wp.launch(_uncertified_kernel, dim=n, inputs=[items[0], keep], outputs=[ok, why], device=device)
             break
-        end = take("end", n, wp.int32)
+        end = wp.empty_like(keep)
         wp.utils.array_scan(keep, end, inclusive=True)
         children = 2 * _last(end)
-        new = [take(f"items{(level + 1) % 2}_{i}", children, wp.int32) for i in range(3)]
+        new = [wp.empty(children, dtype=wp.int32, device=device) for _ in range(3)]
         if children:
             wp.launch(_split_items_kernel, dim=n, inputs=[keep, end, *items], outputs=new, device=device)
         items, n = new, children
