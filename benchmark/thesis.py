@@ -178,10 +178,7 @@ def evaluate(table: str, out: Path = THESIS_DIR, device: str = "cpu", worlds: in
         if path.is_file():
             cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=f"ppo:{path}",
                                         targets=row.targets, episodes=episodes, worlds=worlds, device=device)
-            runner.run(cfg, [EVAL_SEED], out, resume=True, progress=progress)
-            mine = [r for r in runner.read_rows(out / f"{row.scene}.csv")
-                    if r["config_hash"] == cfg.hash() and r["seed"] == EVAL_SEED]
-            entry["ours"] = mine[-1]
+            entry["ours"] = _evaluated_row(cfg, out, progress)
             summary = path.parent / "summary.json"
             entry["budget"] = json.loads(summary.read_text()) if summary.is_file() else None
         results.append(entry)
@@ -205,11 +202,18 @@ def _evaluate_ablation(row: Ablation, out: Path, device: str, worlds: int, progr
     cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=policy, targets=row.targets,
                                 episodes=episodes, worlds=worlds, device=device, shield_config=shield_config,
                                 **dict(row.env_options))
-    runner.run(cfg, [EVAL_SEED], out, resume=True, progress=progress)
-    mine = [r for r in runner.read_rows(out / f"{row.scene}.csv")
-            if r["config_hash"] == cfg.hash() and r["seed"] == EVAL_SEED]
-    entry["ours"] = mine[-1]
+    entry["ours"] = _evaluated_row(cfg, out, progress)
     return entry
+
+
+def _evaluated_row(cfg, out: Path, progress) -> dict:
+    """The stored result row of `cfg` at EVAL_SEED, run first unless OUT/<scene>.csv already holds it."""
+    from benchmark import runner
+
+    runner.run(cfg, [EVAL_SEED], out, resume=True, progress=progress)
+    mine = [r for r in runner.read_rows(out / f"{cfg.scene}.csv")
+            if r["config_hash"] == cfg.hash() and r["seed"] == EVAL_SEED]
+    return mine[-1]
 
 
 def _evaluate_velocity(row: VelocityRow, out: Path, device: str, root: Path, episodes: int) -> dict:

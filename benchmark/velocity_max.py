@@ -69,6 +69,30 @@ def optimal_mean_velocity(limits) -> float | None:
     return float(np.mean(distance / durations / limits.velocity_max))
 
 
+class _Figures:
+    """Table 3.1's figures accumulated step by step (float64): mean |v| / v_max after each step, the largest
+    normalised |v| and |p| inside each step (continuous time), and which trajectories left a limit."""
+
+    def __init__(self, lim: ref.Limits1D, shape: tuple, dt: float):
+        self.lim, self.dt, self.steps = lim, dt, 0
+        self.speed_sum, self.max_v, self.max_p = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+        self.half_p, self.mid_p = 0.5 * (lim.p_max - lim.p_min), 0.5 * (lim.p_max + lim.p_min)
+        self.half_v, self.mid_v = 0.5 * (lim.v_max - lim.v_min), 0.5 * (lim.v_max + lim.v_min)
+
+    def add_step(self, p, v, a, a1):
+        p_lo, p_hi, v_lo, v_hi = ref.step_extremes(p, v, a, a1, self.dt)
+        self.max_p = np.maximum(self.max_p, np.maximum(p_hi - self.mid_p, self.mid_p - p_lo) / self.half_p)
+        self.max_v = np.maximum(self.max_v, np.maximum(v_hi - self.mid_v, self.mid_v - v_lo) / self.half_v)
+        _, v1, _ = ref.step(p, v, a, a1, self.dt)
+        self.speed_sum += np.abs(v1) / self.lim.v_max
+        self.steps += 1
+
+    def result(self, frequency: int, optimal: float | None) -> Result:
+        violated = ((self.max_p > 1.0 + 1e-6) | (self.max_v > 1.0 + 1e-6)).any(axis=1)
+        return Result(frequency, len(self.max_p), float(np.mean(self.speed_sum / self.steps)),
+                      float(self.max_v.max()), float(self.max_p.max()), float(violated.mean()), optimal)
+
+
 def run(frequency: int, trajectories: int = 1000, seconds: float = 5.0, seed: int = 0,
         progress=None) -> Result:
     dt = 1.0 / frequency
@@ -79,26 +103,17 @@ def run(frequency: int, trajectories: int = 1000, seconds: float = 5.0, seed: in
     direction = np.where(rng.uniform(size=p.shape) < 0.5, 1.0, -1.0)
     steps = int(round(seconds * frequency))
     tol = 1e-9
-    speed_sum = np.zeros(p.shape)
-    max_v = np.zeros(p.shape)
-    max_p = np.zeros(p.shape)
-    half_p, mid_p = 0.5 * (lim.p_max - lim.p_min), 0.5 * (lim.p_max + lim.p_min)
-    half_v, mid_v = 0.5 * (lim.v_max - lim.v_min), 0.5 * (lim.v_max + lim.v_min)
+    figures = _Figures(lim, p.shape, dt)
     for k in range(steps):
         at_rest = (np.abs(v) <= tol * lim.v_max) & (np.abs(a) <= tol * lim.a_max)
-        direction = np.where(at_rest & (direction > 0) & (p >= lim.p_max - tol * half_p), -1.0, direction)
-        direction = np.where(at_rest & (direction < 0) & (p <= lim.p_min + tol * half_p), 1.0, direction)
+        direction = np.where(at_rest & (direction > 0) & (p >= lim.p_max - tol * figures.half_p), -1.0, direction)
+        direction = np.where(at_rest & (direction < 0) & (p <= lim.p_min + tol * figures.half_p), 1.0, direction)
         a1 = shield.next_acceleration(direction, p, v, a)
-        p_lo, p_hi, v_lo, v_hi = ref.step_extremes(p, v, a, a1, dt)
-        max_p = np.maximum(max_p, np.maximum(p_hi - mid_p, mid_p - p_lo) / half_p)
-        max_v = np.maximum(max_v, np.maximum(v_hi - mid_v, mid_v - v_lo) / half_v)
+        figures.add_step(p, v, a, a1)
         p, v, a = shield.step(p, v, a, a1)
-        speed_sum += np.abs(v) / lim.v_max
         if progress is not None:
             progress(k + 1, steps)
-    violated = ((max_p > 1.0 + 1e-6) | (max_v > 1.0 + 1e-6)).any(axis=1)
-    return Result(frequency, trajectories, float(np.mean(speed_sum / steps)), float(max_v.max()),
-                  float(max_p.max()), float(violated.mean()), optimal_mean_velocity(shield.limits))
+    return figures.result(frequency, optimal_mean_velocity(shield.limits))
 
 
 # Table 3.1's trained rows (mapping, soft and hard penalties): mean velocity, max velocity, max position
@@ -127,21 +142,12 @@ def run_policy(policy: str, frequency: int, shield: str, trajectories: int = 100
     agent = make_policy(policy, env, seed=seed)
     obs = env.observe()
     steps = int(round(seconds * frequency))
-    shape = (trajectories, env.num_actions)
-    speed_sum, max_v, max_p = np.zeros(shape), np.zeros(shape), np.zeros(shape)
-    half_p, mid_p = 0.5 * (lim.p_max - lim.p_min), 0.5 * (lim.p_max + lim.p_min)
-    half_v, mid_v = 0.5 * (lim.v_max - lim.v_min), 0.5 * (lim.v_max + lim.v_min)
+    figures = _Figures(lim, (trajectories, env.num_actions), dt)
     for k in range(steps):
+        # the float64 figures need the executed setpoints on the host: an evaluation, not a training hot path
         p, v, a = (x.numpy().astype(np.float64) for x in (env.q, env.qd, env.qdd))
         obs, _, _, _, info = env.step(agent(obs))
-        a1 = info["qdd_next"].numpy().astype(np.float64)
-        p_lo, p_hi, v_lo, v_hi = ref.step_extremes(p, v, a, a1, dt)
-        max_p = np.maximum(max_p, np.maximum(p_hi - mid_p, mid_p - p_lo) / half_p)
-        max_v = np.maximum(max_v, np.maximum(v_hi - mid_v, mid_v - v_lo) / half_v)
-        _, v1, _ = ref.step(p, v, a, a1, dt)
-        speed_sum += np.abs(v1) / lim.v_max
+        figures.add_step(p, v, a, info["qdd_next"].numpy().astype(np.float64))
         if progress is not None:
             progress(k + 1, steps)
-    violated = ((max_p > 1.0 + 1e-6) | (max_v > 1.0 + 1e-6)).any(axis=1)
-    return Result(frequency, trajectories, float(np.mean(speed_sum / steps)), float(max_v.max()),
-                  float(max_p.max()), float(violated.mean()), None)
+    return figures.result(frequency, None)

@@ -365,7 +365,7 @@ class BrakingShield:
                                      device=self.device)
             self._refuse_unstandable_torque_limits()
         self.last: Rollouts | None = None
-        self._scratch: dict = {}  # read-only arrays reused across calls
+        self._far_distances: dict[int, wp.array] = {}  # per rollout count, read-only (_no_sampled_distances)
 
     # ------------------------------------------------------------------------------------------------------
     @property
@@ -437,11 +437,10 @@ class BrakingShield:
 
     def _no_sampled_distances(self, rollouts: int) -> wp.array:
         """Distances of FAR at every sample (R, samples, 3 categories): nothing for `_decide_kernel` to reject."""
-        key = ("far", rollouts)
-        if key not in self._scratch:
-            self._scratch[key] = wp.full((rollouts, self.samples, 3), collision.FAR, dtype=wp.float32,
-                                         device=self.device)
-        return self._scratch[key]
+        if rollouts not in self._far_distances:
+            self._far_distances[rollouts] = wp.full((rollouts, self.samples, 3), collision.FAR, dtype=wp.float32,
+                                                    device=self.device)
+        return self._far_distances[rollouts]
 
     def coefficients(self, q, qd, qdd, candidates: wp.array, num_candidates: int = 1) -> wp.array:
         """The rollouts' polynomials (rollouts, steps, J) vec4 (p, v, a, jerk) per step (`_coefficients_kernel`);

@@ -236,6 +236,15 @@ def interval_bounds(scene, coef: wp.array, rollout, step, num, den: int, dt: flo
 
 
 @wp.kernel
+def _counts_kernel(todo: wp.array(dtype=wp.int32), intervals: wp.array(dtype=wp.int32),
+                   counts: wp.array(dtype=wp.int32)):
+    r = wp.tid()
+    counts[r] = 0
+    if todo[r] != 0:
+        counts[r] = intervals[r]
+
+
+@wp.kernel
 def _first_items_kernel(todo: wp.array(dtype=wp.int32), intervals: wp.array(dtype=wp.int32),
                         end: wp.array(dtype=wp.int32), checks: int, item_rollout: wp.array(dtype=wp.int32),
                         item_step: wp.array(dtype=wp.int32), item_num: wp.array(dtype=wp.int32)):
@@ -391,15 +400,6 @@ def certify_device(scene, coef: wp.array, intervals: wp.array, todo: wp.array, c
         items, n = new, children
     wp.launch(_finish_kernel, dim=rollouts, inputs=[ok], outputs=[bound], device=device)
     return Certificate(ok, why, bound, per_level)
-
-
-@wp.kernel
-def _counts_kernel(todo: wp.array(dtype=wp.int32), intervals: wp.array(dtype=wp.int32),
-                   counts: wp.array(dtype=wp.int32)):
-    r = wp.tid()
-    counts[r] = 0
-    if todo[r] != 0:
-        counts[r] = intervals[r]
 
 
 def certify(scene, coef: wp.array, intervals: np.ndarray, todo: np.ndarray, checks: int, dt: float,
