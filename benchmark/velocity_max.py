@@ -135,6 +135,8 @@ def run_policy(policy: str, frequency: int, shield: str, trajectories: int = 100
     from benchmark.agents import make_policy
     from benchmark.envs import EnvConfig, make_env
 
+    if isinstance(frequency, bool) or not (isinstance(frequency, int) and frequency >= 1):
+        raise ValueError(f"frequency must be a positive integer (Hz), got {frequency!r}")
     dt = 1.0 / frequency
     env = make_env(EnvConfig(scene="one_iiwa", task="velocity", shield=shield, num_worlds=trajectories,
                              device=device, seed=seed, dt=dt, episode_seconds=seconds, judge_samples=1))

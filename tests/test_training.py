@@ -169,3 +169,5 @@ def test_table_3_1_publishes_by_frequency_and_the_mapping_never_violates(tmp_pat
     assert "| 20 Hz, proposed mapping | 0.88 / " in thesis.markdown("3.1", results)
     unshielded = velocity_max.run_policy("random", 20, "penalty_hard", trajectories=16, seconds=2.0)
     assert unshielded.violation_rate > 0.5 and unshielded.max_velocity > 1.0
+    with pytest.raises(ValueError, match="frequency"):
+        velocity_max.run_policy("random", 0, "kinematic", trajectories=2)
