@@ -213,9 +213,12 @@ class Scene:
     SUBSTEPS = 24  # simulator sub-steps per decision (the setpoints are interpolated at these)
 
     def reset_robots(self, q, worlds=None):
-        """Put the actual robots of the given worlds (default all) at rest at joint positions q (W, J)."""
+        """Put the actual robots of the given worlds (default all: indices, or an int32 mask (W,) on the device) at
+        rest at joint positions q (W, J)."""
         if self.fidelity == "dynamic":
-            self.tracker.reset(q, worlds=None if worlds is None else _world_mask(worlds, self.num_worlds))
+            if worlds is not None and not isinstance(worlds, wp.array):
+                worlds = _world_mask(worlds, self.num_worlds)
+            self.tracker.reset(q, worlds=worlds)
 
     @property
     def tracker(self):

@@ -24,9 +24,10 @@ def register(app: typer.Typer, perf_app: typer.Typer):
 
 
 def _env_config(scene, task, targets, shield, shield_option, penalty, worlds, device, seed, fidelity, reward_on,
-                judge_samples, episode_seconds):
+                judge_samples, episode_seconds, bookkeeping="auto"):
     from benchmark import registry
     from benchmark.envs import EnvConfig
+    from benchmark.training import training_bookkeeping
 
     check_scene(scene)
     check_device(device)
@@ -35,7 +36,8 @@ def _env_config(scene, task, targets, shield, shield_option, penalty, worlds, de
         shield_config = registry.shield_config(shield, **options) if options else None
         return EnvConfig(scene=scene, task=task, targets=targets, shield=shield, shield_config=shield_config,
                          penalty=penalty, num_worlds=worlds, device=device, seed=seed, fidelity=fidelity,
-                         reward_on=reward_on, judge_samples=judge_samples, episode_seconds=episode_seconds)
+                         reward_on=reward_on, judge_samples=judge_samples, episode_seconds=episode_seconds,
+                         bookkeeping=training_bookkeeping(scene, bookkeeping))
     except ValueError as err:
         fail(str(err))
 
@@ -54,6 +56,8 @@ def train_cmd(
     reward_on: str = typer.Option("actual", help="actual or setpoints: the tips the reach reward measures"),
     judge_samples: int = typer.Option(24, help="poses the judge checks per step (collisions end episodes)"),
     episode_seconds: float = typer.Option(8.0, help="episode length (s)"),
+    bookkeeping: str = typer.Option("auto", help="auto, host or device: where the per-step bookkeeping runs (auto: "
+                                                 "on the device in static scenes, no host read per step)"),
     iterations: int = typer.Option(300, min=1, help="PPO iterations in total"),
     steps_per_iteration: int = typer.Option(24, min=1, help="env steps per world and iteration"),
     learning_rate: float = typer.Option(1e-3, help="initial learning rate (adaptive schedule)"),
@@ -67,7 +71,7 @@ def train_cmd(
     from benchmark.training import TrainConfig, train
 
     env = _env_config(scene, task, targets, shield, shield_option, penalty, worlds, device, seed, fidelity,
-                      reward_on, judge_samples, episode_seconds)
+                      reward_on, judge_samples, episode_seconds, bookkeeping)
     try:
         cfg = TrainConfig(env=env, iterations=iterations, steps_per_iteration=steps_per_iteration,
                           learning_rate=learning_rate, entropy_coef=entropy_coef, save_every=save_every)
@@ -103,6 +107,9 @@ def perf_train(
     iterations: int = typer.Option(3, min=1, help="timed PPO iterations per world count (after one warm-up)"),
     fidelity: str = typer.Option("kinematic", help="kinematic or dynamic"),
     judge_samples: int = typer.Option(24, help="poses the training environment's judge checks per step"),
+    bookkeeping: str = typer.Option("auto", help="auto, host or device (see `shieldbench train`)"),
+    shield_option: list[str] = typer.Option([], "--shield-option", help="NAME=VALUE of the shield's config, e.g. "
+                                                                        "certified=false (the sampled check)"),
     out: Path = typer.Option(None, help="also write the figures to this JSON file"),
 ):
     """Training throughput: env steps per second including PPO updates (rsl-rl), per world count."""
@@ -116,8 +123,8 @@ def perf_train(
 
     rows = []
     for w in parse_ints(worlds):
-        env = _env_config(scene, "reach", "single", shield, [], None, w, device, 0, fidelity, "actual", judge_samples,
-                          8.0)
+        env = _env_config(scene, "reach", "single", shield, shield_option, None, w, device, 0, fidelity, "actual",
+                          judge_samples, 8.0, bookkeeping)
         cfg = TrainConfig(env=env, iterations=1 + iterations, save_every=10**6)
         with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as tmp:
             stamps = []
@@ -127,8 +134,9 @@ def perf_train(
         steps = iterations * cfg.env_steps_per_iteration
         rows.append({"worlds": w, "env_steps_per_s": steps / seconds, "seconds_per_iteration": seconds / iterations})
     where = machine.describe(device)
-    table = Table(title=f"PPO training throughput, {scene}, {shield} shield, {fidelity} fidelity, judge "
-                        f"{judge_samples} per step, updates included\n{where}")
+    table = Table(title=f"PPO training throughput, {scene}, {shield} shield {' '.join(shield_option)}, {fidelity} "
+                        f"fidelity, judge {judge_samples} per step, {env.bookkeeping} bookkeeping, updates included"
+                        f"\n{where}")
     for col in ("worlds", "env steps/s", "s per iteration"):
         table.add_column(col, justify="right")
     for r in rows:
@@ -136,8 +144,9 @@ def perf_train(
     console.print(table)
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps({"scene": scene, "shield": shield, "device": device, "fidelity": fidelity,
-                                   "judge_samples": judge_samples,
+        out.write_text(json.dumps({"scene": scene, "shield": shield, "shield_options": shield_option,
+                                   "device": device, "fidelity": fidelity, "judge_samples": judge_samples,
+                                   "bookkeeping": env.bookkeeping,
                                    "machine": where, "rows": rows}, indent=1) + "\n")
 
 

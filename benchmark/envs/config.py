@@ -19,7 +19,7 @@ _PLURAL = {"task": "tasks", "targets": "target modes", "shield": "shields", "fid
 
 # Fields added after benchmark version 3's rows were stored, with their defaults: left out of the identity (and so
 # of the config hash) while they have them.
-_ADDED_LATER = {"torque_limit_scale": 1.0}
+_ADDED_LATER = {"torque_limit_scale": 1.0, "bookkeeping": "host"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +49,10 @@ class EnvConfig:
     # the torque limits the judge applies, as a share of each drive's tau_max (Table 4.5 reduces them by 40 %: 0.6;
     # the braking shield's torque_scale should then match); torque violations are measured with measure_torque
     torque_limit_scale: float = 1.0
+    # where the per-step bookkeeping runs: "host" (evaluations: every finished episode's record, start poses and
+    # targets sampled afresh) or "device" (training in static scenes: start poses and targets drawn from a checked
+    # pose bank, episode metrics summed on the device; benchmark.envs.device_books)
+    bookkeeping: str = "host"
 
     def __post_init__(self):
         import scenes
@@ -84,6 +88,8 @@ class EnvConfig:
                                                                and 0 < self.torque_limit_scale <= 1):
             raise ValueError(f"torque_limit_scale must be a share of tau_max in (0, 1], got "
                              f"{self.torque_limit_scale!r}")
+        if self.bookkeeping not in ("host", "device"):
+            raise ValueError(f"unknown bookkeeping {self.bookkeeping!r}; valid: host, device")
         if self.reward_on not in ("actual", "setpoints"):
             raise ValueError(f"unknown reward_on {self.reward_on!r}; valid: actual, setpoints")
         if self.shield_config is not None:

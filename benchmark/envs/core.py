@@ -34,6 +34,7 @@ from benchmark import registry
 from benchmark.agents.human import HumanReachAgent
 from benchmark.envs import kernels, tasks
 from benchmark.envs.config import EnvConfig
+from benchmark.envs.device_books import DeviceBooks
 from benchmark.envs.episodes import Episode, Episodes
 from benchmark.envs.state import EnvState
 from scenes.arrays import as_warp
@@ -93,6 +94,10 @@ class BatchedEnv:
         self._finished: list[Episodes] = []
         self.keep_finished = True  # `finished` keeps every episode; long training runs turn this off
         self._obs = wp.zeros((self.num_worlds, self.observation_size), dtype=wp.float32, device=self.device)
+        # training: the bookkeeping of every step on the device (benchmark.envs.device_books)
+        self.books = DeviceBooks(self, seed=int(self.rng.integers(2**31))) if config.bookkeeping == "device" \
+            else None
+        self._no_episodes = self._episodes(np.zeros(0, np.int64), None, np.zeros(0, np.int32))
         self.reset()
 
     def _limit_arrays(self, scene: Scene, torque_limit_scale: float):
@@ -134,6 +139,9 @@ class BatchedEnv:
 
     @property
     def goal_q(self) -> np.ndarray:
+        if self.books is not None:
+            raise ValueError("goal_q: the targets' goal poses are kept by the host bookkeeping only (this environment "
+                             "keeps its books on the device, bookkeeping='device')")
         return self.state.goal_q
 
     @property
@@ -144,6 +152,8 @@ class BatchedEnv:
     def reset(self) -> wp.array:
         """Reset every world; returns the observation (W, obs_size) as a Warp array."""
         self._reset_idx(np.arange(self.num_worlds))
+        if self.books is not None:
+            self.books.next_arm.assign(self.state.next_arm.astype(np.int32))
         return self._get_observations()
 
     def step(self, action):
@@ -157,6 +167,12 @@ class BatchedEnv:
         sim = self._simulate(decision)
         terminated, truncated, distances = self._get_dones(sim, decision)
         reward, reached, reached_by = self._get_rewards(sim, terminated)
+        if self.books is not None:  # training: nothing read back to the host
+            self.books.step(reward, terminated, truncated, reached, reached_by,
+                            self._tips_now if self.task == "reach" else None)
+            return self._get_observations(), reward, terminated, truncated, {
+                "episodes": self._no_episodes, "adjusted": decision.adjusted, "qdd_next": decision.qdd_next,
+                "judged_q": sim["judged_q"], "distances": distances}
         # bookkeeping on the host: new targets, finished episodes, resets
         reward_np, term, trunc = reward.numpy().copy(), terminated.numpy().copy(), truncated.numpy().copy()
         self.state.reward_sum += reward_np
@@ -349,6 +365,15 @@ class BatchedEnv:
             for k in range(self.num_targets):
                 self._new_targets(worlds, k, tips_now)
 
+    def reset_worlds_from(self, reset: wp.array, start: wp.array):
+        """Device bookkeeping: the worlds with reset[w] != 0 (a device mask) start a new episode at rest in pose
+        start[w], a pose the shield's start checks accepted (benchmark.envs.device_books)."""
+        s = self.state
+        wp.launch(kernels.reset_worlds_kernel, dim=self.num_worlds, inputs=[reset, start],
+                  outputs=[s.q, s.qd, s.qdd, s.steps, s.adjusted_count, s.torque_bad, s.saturated, s.kin_bad,
+                           s.closest, s.collided, s.term_sums, s.actual_q, s.tracking_deviation], device=self.device)
+        self.scene.reset_robots(s.q, worlds=reset)
+
     def _place_targets(self, reached: wp.array, reached_by: wp.array, terminated: np.ndarray):
         """Count the targets reached in this step (not in a terminating one) and place new ones there."""
         if not self.num_targets:
@@ -440,7 +465,7 @@ class BatchedEnv:
             value = getattr(self.state, field.name)
             arrays[field.name] = value.numpy().copy() if isinstance(value, wp.array) else np.array(value, copy=True)
         return {"state": arrays, "rng": self.rng.bit_generator.state, "config_hash": self.config.hash(),
-                "num_worlds": self.num_worlds}
+                "num_worlds": self.num_worlds, "books": None if self.books is None else self.books.snapshot()}
 
     def restore(self, snapshot: dict) -> wp.array:
         """Put the state of `snapshot` (from `snapshot()` of an environment of the same config) back; returns the
@@ -456,6 +481,11 @@ class BatchedEnv:
             else:
                 current[...] = value
         self.rng.bit_generator.state = snapshot["rng"]
+        if self.books is not None:
+            if snapshot.get("books") is not None:
+                self.books.restore(snapshot["books"])
+            else:  # a run of host bookkeeping resumed with device bookkeeping: fresh books, the arms' turn kept
+                self.books.next_arm.assign(self.state.next_arm.astype(np.int32))
         self.scene.reset_robots(self.state.q)
         return self._get_observations()
 

@@ -14,9 +14,11 @@ class RslVecEnv(VecEnv):
     """Observations as the group "policy"; torch tensors share memory with the environment's Warp arrays.
 
     Actions are clipped to [-1, 1] (the action space of the kinematic mapping, chapter 3; PPO's Gaussian samples
-    are unbounded). Nothing is read back to the host in a step except where episodes end: the mean reward is
-    summed on the device and read by `pop_mean_reward`; `episode_stats` holds the means of the episodes that
-    ended in the last step that ended any, as rsl-rl logs them (`/episode/...`)."""
+    are unbounded). The mean reward is summed on the device and read by `pop_mean_reward`. `episode_stats` holds
+    episode means as rsl-rl logs them (`/episode/...`): with the environment's device bookkeeping
+    (`EnvConfig.bookkeeping = "device"`, nothing read back to the host in a step) the means of all episodes that
+    ended since the last `refresh_episode_stats()`; with the host bookkeeping (which reads where episodes end)
+    those of the last step that ended any."""
 
     def __init__(self, env):
         share_torch_stream(env.device)  # torch reads the observations Warp writes: one stream, in order
@@ -51,7 +53,7 @@ class RslVecEnv(VecEnv):
         dones = (term | trunc).to(torch.long)
         extras = {"time_outs": trunc.to(torch.long)}
         episodes = info["episodes"]
-        if len(episodes):
+        if self.env.books is None and len(episodes):
             self.episodes_ended += len(episodes)
             self.episode_stats = {
                 "/episode/targets_per_second": float(episodes.targets_per_second.mean()),
@@ -64,6 +66,17 @@ class RslVecEnv(VecEnv):
         self._reward_sum += rewards.mean()
         self._reward_steps += 1
         return self.get_observations(), rewards, dones, extras
+
+    def refresh_episode_stats(self) -> dict:
+        """Device bookkeeping: read the episode means summed since the last call (one host read; kept if no
+        episode ended). Host bookkeeping: `episode_stats` is current already."""
+        books = self.env.books
+        if books is not None:
+            means = books.pop_means()
+            if means:
+                self.episode_stats = {f"/episode/{k}": v for k, v in means.items()}
+            self.episodes_ended = books.episodes_ended
+        return self.episode_stats
 
     def pop_mean_reward(self) -> float:
         """Mean reward per world and step since the last call (a learning curve's point; one host read)."""

@@ -117,27 +117,37 @@ def _dynamic(device, worlds, min_seconds, report):
         print(f"env one_iiwa reach braking dynamic W={r.worlds:>6}: {r.steps_per_s:.3e} steps/s", flush=True)
 
 
+# (bookkeeping, certified check) of the training throughput rows: the host bookkeeping (reads per step) and the
+# device bookkeeping (benchmark.envs.device_books), with the certified check (the default) and the sampled one
+TRAIN_VARIANTS = (("host", True), ("device", True), ("device", False))
+
+
 def _train(device, worlds, min_seconds, report):
     """PPO training throughput (env steps/s with the updates), one_iiwa single target behind the braking shield."""
     import tempfile
 
+    from benchmark import registry
     from benchmark.envs import EnvConfig
     from benchmark.training import TrainConfig, train
 
     timed = 3 if min_seconds > 0 else 1
     rows = []
     for w in worlds:
-        cfg = TrainConfig(env=EnvConfig(scene="one_iiwa", shield="braking", num_worlds=w, device=device),
-                          iterations=1 + timed, save_every=10**6)
-        stamps = []
-        with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as tmp:
-            train(cfg, Path(tmp), progress=lambda d, n, r: stamps.append(time.perf_counter()))
-        seconds = stamps[-1] - stamps[0]  # after the first iteration (compiling, allocating)
-        rows.append({"worlds": w, "env_steps_per_s": timed * cfg.env_steps_per_iteration / seconds,
-                     "seconds_per_iteration": seconds / timed})
-        print(f"train one_iiwa braking W={w:>6}: {rows[-1]['env_steps_per_s']:.3e} env steps/s with updates "
-              f"({rows[-1]['seconds_per_iteration']:.2f} s per iteration of {cfg.steps_per_iteration} steps)",
-              flush=True)
+        for bookkeeping, certified in TRAIN_VARIANTS:
+            env = EnvConfig(scene="one_iiwa", shield="braking", num_worlds=w, device=device, bookkeeping=bookkeeping,
+                            shield_config=registry.shield_config("braking", certified=certified))
+            cfg = TrainConfig(env=env, iterations=1 + timed, save_every=10**6)
+            stamps = []
+            with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as tmp:
+                train(cfg, Path(tmp), progress=lambda d, n, r: stamps.append(time.perf_counter()))
+            seconds = stamps[-1] - stamps[0]  # after the first iteration (compiling, allocating)
+            rows.append({"worlds": w, "bookkeeping": bookkeeping, "certified": certified,
+                         "env_steps_per_s": timed * cfg.env_steps_per_iteration / seconds,
+                         "seconds_per_iteration": seconds / timed})
+            print(f"train one_iiwa braking ({'certified' if certified else 'sampled'} check, {bookkeeping} "
+                  f"bookkeeping) W={w:>6}: {rows[-1]['env_steps_per_s']:.3e} env steps/s with updates "
+                  f"({rows[-1]['seconds_per_iteration']:.2f} s per iteration of {cfg.steps_per_iteration} steps)",
+                  flush=True)
     report["train_one_iiwa_braking"] = rows
 
 

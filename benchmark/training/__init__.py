@@ -7,7 +7,7 @@
   task, shield, dt and provenance inside, loadable as an agent (`benchmark.agents.ppo.PPOPolicy`).
 """
 
-from benchmark.training.config import TrainConfig
+from benchmark.training.config import TrainConfig, training_bookkeeping
 from benchmark.training.trainer import TrainResult, train
 
-__all__ = ["TrainConfig", "TrainResult", "train"]
+__all__ = ["TrainConfig", "TrainResult", "train", "training_bookkeeping"]

@@ -23,6 +23,8 @@ def main(argv=None):
                    help="poses the training environment's judge checks per step (evaluations use 24 or more)")
     p.add_argument("--dt", type=float, default=0.1, help="s between decisions (Table 3.1: 1/240 and 1/20)")
     p.add_argument("--episode-seconds", type=float, default=8.0, help="episode length (Table 3.1: 5)")
+    p.add_argument("--bookkeeping", default="auto", choices=("auto", "host", "device"),
+                   help="where the per-step bookkeeping runs; auto: on the device in static scenes")
     p.add_argument("--iterations", type=int, default=2000)
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget of this call")
     p.add_argument("--kernel-cache", type=Path, default=None)
@@ -36,12 +38,13 @@ def main(argv=None):
         wp.config.kernel_cache_dir = str(args.kernel_cache)
         wp.config.cuda_output = "cubin"
     from benchmark.envs import EnvConfig
-    from benchmark.training import TrainConfig, train
+    from benchmark.training import TrainConfig, train, training_bookkeeping
 
     cfg = TrainConfig(env=EnvConfig(scene=args.scene, task=args.task, targets=args.targets, shield=args.shield,
                                     num_worlds=args.worlds, device=args.device, seed=args.seed,
                                     fidelity=args.fidelity, judge_samples=args.judge_samples, dt=args.dt,
-                                    episode_seconds=args.episode_seconds),
+                                    episode_seconds=args.episode_seconds,
+                                    bookkeeping=training_bookkeeping(args.scene, args.bookkeeping)),
                       iterations=args.iterations)
 
     def progress(done, total, r):

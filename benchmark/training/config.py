@@ -10,6 +10,16 @@ from benchmark import registry
 from benchmark.envs.config import EnvConfig
 
 
+def training_bookkeeping(scene: str, choice: str = "auto") -> str:
+    """Where a training environment's bookkeeping runs (EnvConfig.bookkeeping): "auto" is the device in static
+    scenes (no host read per step, benchmark.envs.device_books) and the host where obstacles move."""
+    if choice != "auto":
+        return choice
+    from scenes.catalog import scene_spec
+
+    return "host" if scene_spec(scene).moving else "device"
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     env: EnvConfig

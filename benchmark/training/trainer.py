@@ -103,12 +103,14 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
         saved = json.loads(config_path.read_text())
         saved_cfg = TrainConfig.from_dict(saved["config"])
         if cfg is not None:
-            mine, theirs = cfg.to_dict(), saved_cfg.to_dict()
+            mine, theirs = _comparable(cfg.to_dict()), _comparable(saved_cfg.to_dict())
             changed = sorted(k for k in mine if k != "iterations" and mine[k] != theirs[k])
             if changed:
                 raise ValueError(f"--resume: {run_dir} was trained with another {', '.join(changed)}; resume it "
                                  "with its options (only the number of iterations may grow) or train into a new --out")
-            saved_cfg = dataclasses.replace(saved_cfg, iterations=cfg.iterations)
+            # where the bookkeeping runs may change (e.g. a run begun before device bookkeeping existed)
+            saved_cfg = dataclasses.replace(saved_cfg, iterations=cfg.iterations,
+                                            env=saved_cfg.env.replace(bookkeeping=cfg.env.bookkeeping))
         cfg = saved_cfg
         provenance = saved["provenance"]
         checkpoint = latest_checkpoint(run_dir)
@@ -173,6 +175,12 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
 
     def on_iteration(r, it, loss_dict, stats_dict):
         wall = wall_before + time.perf_counter() - started
+        if env.books is not None:  # device bookkeeping: the episode means are read once per iteration
+            venv.refresh_episode_stats()
+            writer = getattr(r.logger, "writer", None)
+            if writer is not None:
+                for key, value in venv.episode_stats.items():
+                    writer.add_scalar(key, value, it)
         record = {"iteration": it, "env_steps": (it + 1) * cfg.env_steps_per_iteration, "wall_clock_s": wall,
                   "mean_reward": venv.pop_mean_reward(), "episodes_ended": venv.episodes_ended,
                   **{k.removeprefix("/episode/"): v for k, v in venv.episode_stats.items()}}
@@ -203,6 +211,11 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
     done = last["iteration"] + 1
     return TrainResult(run_dir=run_dir, policy=run_dir / "policy.pt", iterations=done,
                        env_steps=done * cfg.env_steps_per_iteration, wall_clock_s=last["wall_clock_s"], last=last)
+
+
+def _comparable(d: dict) -> dict:
+    """A TrainConfig's dict without what a resume may change: where the environment's bookkeeping runs."""
+    return d | {"env": {k: v for k, v in d["env"].items() if k != "bookkeeping"}}
 
 
 def _runner_class():

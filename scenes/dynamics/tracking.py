@@ -343,12 +343,17 @@ class SetpointTracker:
         for name, arr in (("q", q), ("qd", qd), ("qdd", qdd)):
             if arr.shape != (W, J):
                 raise ValueError(f"{name}: expected shape ({W}, {J}), got {tuple(arr.shape)}")
-        mask = np.ones(W, dtype=np.int32) if worlds is None else np.asarray(worlds, dtype=bool).astype(np.int32)
+        if isinstance(worlds, wp.array):  # an int32 mask on the device (device bookkeeping: no host read)
+            mask = worlds
+        else:
+            mask = np.ones(W, dtype=np.int32) if worlds is None else np.asarray(worlds, dtype=bool).astype(np.int32)
         if mask.shape != (W,):
             raise ValueError(f"worlds: expected a mask of shape ({W},), got {mask.shape}")
+        if not isinstance(mask, wp.array):
+            mask = wp.array(mask, dtype=wp.int32, device=self.device)
         state = self._states[0]
         wp.launch(_reset_kernel, dim=(W, J),
-                  inputs=[q, qd, qdd, wp.array(mask, dtype=wp.int32, device=self.device), 0.5 * self.substep_dt,
+                  inputs=[q, qd, qdd, mask, 0.5 * self.substep_dt,
                           self.dynamics.template.dof_offset],
                   outputs=[state.joint_q, state.joint_qd, *self._history], device=self.device)
         import newton
