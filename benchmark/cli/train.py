@@ -37,7 +37,7 @@ def _env_config(scene, task, targets, shield, shield_option, penalty, worlds, de
         return EnvConfig(scene=scene, task=task, targets=targets, shield=shield, shield_config=shield_config,
                          penalty=penalty, num_worlds=worlds, device=device, seed=seed, fidelity=fidelity,
                          reward_on=reward_on, judge_samples=judge_samples, episode_seconds=episode_seconds,
-                         bookkeeping=training_bookkeeping(scene, bookkeeping))
+                         bookkeeping=training_bookkeeping(scene, bookkeeping, task))
     except ValueError as err:
         fail(str(err))
 

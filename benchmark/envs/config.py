@@ -25,7 +25,7 @@ _ADDED_LATER = {"torque_limit_scale": 1.0, "bookkeeping": "host"}
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
     scene: str  # a scene of `scenes.names()`
-    task: str = "reach"  # registry.TASKS: reaching (section 4.5.3) or velocity maximisation (section 3.5.1)
+    task: str = "reach"  # registry.TASKS: reaching (4.5.3), velocity maximisation (3.5.1), backup (4.6.1)
     targets: str = "single"  # registry.TARGET_MODES (reach task)
     shield: str = "kinematic"  # registry.SHIELDS
     shield_config: ShieldConfig | None = None  # None: the shield's default config in the registry
@@ -88,6 +88,10 @@ class EnvConfig:
                                                                and 0 < self.torque_limit_scale <= 1):
             raise ValueError(f"torque_limit_scale must be a share of tau_max in (0, 1], got "
                              f"{self.torque_limit_scale!r}")
+        if self.task == "backup" and (self.shield not in ("kinematic", "none") or self.fidelity != "kinematic"):
+            raise ValueError(f"the backup task starts in motion (random feasible velocities and accelerations, "
+                             f"section 4.6.1): it takes the kinematic or none shield under kinematic fidelity, got "
+                             f"shield {self.shield!r}, fidelity {self.fidelity!r}")
         if self.bookkeeping not in ("host", "device"):
             raise ValueError(f"unknown bookkeeping {self.bookkeeping!r}; valid: host, device")
         if self.reward_on not in ("actual", "setpoints"):

@@ -79,7 +79,7 @@ class BatchedEnv:
         self._limit_arrays(scene, config.torque_limit_scale)
         self.tips = scene.tips
         self.num_arms = len(self.tips)
-        self.num_targets = 0 if self.task == "velocity" else \
+        self.num_targets = 0 if self.task != "reach" else \
             (self.num_arms if self.targets_mode == "simultaneous" else 1)
         self.reward_terms = tasks.term_names(self.task, self.penalty)
         self.observation_size = 3 * self.num_actions + 6 * self.num_targets + \
@@ -166,7 +166,7 @@ class BatchedEnv:
         decision = self._shield(action)
         sim = self._simulate(decision)
         terminated, truncated, distances = self._get_dones(sim, decision)
-        reward, reached, reached_by = self._get_rewards(sim, terminated)
+        reward, reached, reached_by = self._get_rewards(sim, terminated, truncated, distances, decision)
         if self.books is not None:  # training: nothing read back to the host
             self.books.step(reward, terminated, truncated, reached, reached_by,
                             self._tips_now if self.task == "reach" else None)
@@ -263,13 +263,13 @@ class BatchedEnv:
         terminated = wp.empty(W, dtype=wp.int32, device=self.device)
         truncated = wp.empty(W, dtype=wp.int32, device=self.device)
         wp.launch(kernels.step_stats_kernel, dim=W,
-                  inputs=[dist, int(self.task == "reach"), decision.adjusted, sim["torque"], sim["applied"],
+                  inputs=[dist, int(self.task in ("reach", "backup")), decision.adjusted, sim["torque"], sim["applied"],
                           self._tau_max, s.q, s.qd, self._p_lo, self._p_hi, self._v_max, self.max_episode_steps],
                   outputs=[s.steps, s.closest, s.adjusted_count, s.collided, s.torque_bad, s.saturated, s.kin_bad,
                            terminated, truncated], device=self.device)
         return terminated, truncated, distances
 
-    def _get_rewards(self, sim: dict, terminated: wp.array):
+    def _get_rewards(self, sim: dict, terminated: wp.array, truncated: wp.array, distances, decision: ShieldResult):
         """The task's reward (W,) and its named terms (summed per episode in state.term_sums)."""
         s, W = self.state, self.num_worlds
         reward = wp.zeros(W, dtype=wp.float32, device=self.device)
@@ -291,6 +291,11 @@ class BatchedEnv:
                 wp.launch(tasks.reach_penalty_kernel, dim=W,
                           inputs=[s.q, s.qd, self._p_mid, self._p_scale, self._v_scale, terminated, penalty],
                           outputs=[reward, s.term_sums], device=self.device)
+        elif self.task == "backup":
+            wp.launch(tasks.backup_reward_kernel, dim=W,
+                      inputs=[decision.action, distances.distance, terminated, truncated,
+                              int(self.scene.moving is not None)],
+                      outputs=[reward, s.term_sums], device=self.device)
         else:
             wp.launch(tasks.velocity_reward_kernel, dim=W,
                       inputs=[s.q, s.qd, self._p_mid, self._p_scale, self._v_scale, penalty],
@@ -354,6 +359,8 @@ class BatchedEnv:
         else:
             raise RuntimeError(f"{scene.name}: the {self.shield.name} shield refused {START_ATTEMPTS} random start "
                                f"poses of world {int(pending[0])}")
+        if self.task == "backup":
+            self._random_motion(worlds)
         self.shield.reset(s.q, s.qd, s.qdd, worlds=worlds)  # checks once more, and raises naming a refused world
         scene.reset_robots(s.q, worlds=worlds)
         s.reached_count[worlds] = 0
@@ -364,6 +371,27 @@ class BatchedEnv:
             tips_now = scene.tip_positions(s.q).numpy()[:, 0]  # at rest: setpoints and actual robot agree
             for k in range(self.num_targets):
                 self._new_targets(worlds, k, tips_now)
+
+    def _random_motion(self, worlds: np.ndarray):
+        """The backup task's starts (section 4.6.1): in the given worlds, a random velocity and acceleration per
+        joint (uniform within its limits) at the start pose, drawn again until the mapping's safe range of the next
+        acceleration is non-empty for every joint (the state can brake without leaving a limit)."""
+        s, lim = self.state, self.scene.limits
+        q, qd, qdd = s.q.numpy().copy(), s.qd.numpy().copy(), s.qdd.numpy().copy()
+        pending = np.asarray(worlds, np.int64)
+        for _ in range(START_ATTEMPTS * 20):
+            n = pending.size
+            qd[pending] = self.rng.uniform(lim.velocity_min, lim.velocity_max, (n, self.num_actions))
+            qdd[pending] = self.rng.uniform(lim.acceleration_min, lim.acceleration_max, (n, self.num_actions))
+            ok = np.asarray(self.kinematic.is_feasible(q[pending], qd[pending], qdd[pending]))
+            pending = pending[~ok]
+            if pending.size == 0:
+                break
+        else:
+            raise RuntimeError(f"{self.scene.name}: no feasible random velocity and acceleration for world "
+                               f"{int(pending[0])} after {START_ATTEMPTS * 20} draws")
+        s.qd.assign(qd)
+        s.qdd.assign(qdd)
 
     def reset_worlds_from(self, reset: wp.array, start: wp.array):
         """Device bookkeeping: the worlds with reset[w] != 0 (a device mask) start a new episode at rest in pose

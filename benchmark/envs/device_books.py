@@ -136,6 +136,9 @@ class DeviceBooks:
             raise ValueError(f"bookkeeping 'device': {scene.name} has moving obstacles; a start pose is checked "
                              "against them where they are in its own world, so this scene keeps the host "
                              "bookkeeping (bookkeeping='host')")
+        if env.task == "backup":
+            raise ValueError("bookkeeping 'device': the backup task starts in motion (random velocities and "
+                             "accelerations), which the pose bank does not draw; use bookkeeping='host'")
         self.env = env
         self.seed = int(seed)
         self.size = max(BANK_MIN, BANK_FACTOR * env.num_worlds)

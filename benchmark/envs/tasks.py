@@ -3,6 +3,10 @@
 - reach (section 4.5.3): `progress`, eq. 4.10: per active target (d_t - d_{t+1}) / d_init, with d the distance
   of the target to the closest tip allowed to reach it; a target counts as reached within REACH_RADIUS.
 - velocity (section 3.5.1): `speed`, eq. 3.15: the mean |v| / v_max of the joints after the step.
+- backup (section 4.6.1, eq. 4.11): evasive motion for a learned backup policy; terms `action` (0.4 (1 - the mean
+  squared action: the quieter, the better)), `self`, `static`, `moving` (each (min(1, d / d_one))^2 with d the
+  distance of that category at the step's end and d_one 0.05 / 0.1 / 0.6 m, weights 1 / 1 / 3) and `bonus` (+15
+  at the end of an episode without a collision, -15 on a collision, which ends it); the reference weights.
 - the penalty baselines of Table 3.1 (baselines.penalties): "soft" adds `limit_penalty` (reduced beyond 50 % of
   a position or velocity limit) and, for reach, `collision_penalty`; "hard" counts a `violation` (any limit
   exceeded, or, for reach, a collision), which sets the reward to 0 (velocity) or -1 (reach).
@@ -19,10 +23,19 @@ REACH_RADIUS = 0.065  # m: a target counts as reached within 6.5 cm of its tip (
 COLLISION_PENALTY = 1.0  # soft penalty per collision (reach task)
 SOFT_LIMIT = 0.5  # the soft penalty starts at this share of a position or velocity limit
 PENALTY_CODES = {None: 0, "soft": 1, "hard": 2}
+# eq. 4.11 with the reference weights (section 4.6.1): action; self, static, moving (d_one in m, weight); bonus
+BACKUP_ACTION_WEIGHT = wp.constant(0.4)
+BACKUP_D_ONE = wp.constant(wp.vec3(0.05, 0.1, 0.6))
+BACKUP_WEIGHTS = wp.constant(wp.vec3(1.0, 1.0, 3.0))
+BACKUP_BONUS = wp.constant(15.0)
 
 
 def term_names(task: str, penalty: str | None) -> tuple[str, ...]:
     """The reward terms of a task with a penalty baseline (None, "soft" or "hard"), in their column order."""
+    if task == "backup":
+        if penalty is not None:
+            raise ValueError("the backup task has no penalty baselines (its reward already rates collisions)")
+        return ("action", "self", "static", "moving", "bonus")
     main = "progress" if task == "reach" else "speed"
     if penalty == "soft":
         return (main, "limit_penalty") + (("collision_penalty",) if task == "reach" else ())
@@ -117,3 +130,36 @@ def reach_penalty_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=w
         term_sums[w, 1] = term_sums[w, 1] + float(violated)
         if violated == 1:
             reward[w] = -1.0
+
+
+@wp.kernel
+def backup_reward_kernel(action: wp.array2d(dtype=wp.float32), dist: wp.array3d(dtype=wp.float32),
+                         terminated: wp.array(dtype=wp.int32), truncated: wp.array(dtype=wp.int32),
+                         has_moving: int, reward: wp.array(dtype=wp.float32), term_sums: wp.array2d(dtype=wp.float32)):
+    """Eq. 4.11 (terms 0-4: action, self, static, moving, bonus) at the step's end pose (the judge's last sample)."""
+    w = wp.tid()
+    n = action.shape[1]
+    quiet = float(0.0)
+    for j in range(n):
+        quiet += action[w, j] * action[w, j]
+    r_action = BACKUP_ACTION_WEIGHT * (1.0 - quiet / float(n))
+    last = dist.shape[1] - 1
+    terms = wp.vec3(0.0, 0.0, 0.0)
+    for c in range(3):
+        d = dist[w, last, c]
+        if wp.isnan(d):
+            d = 0.0  # fail closed: no reward for a distance that is not a number
+        if c == 2 and has_moving == 0:
+            d = 1.0e3
+        x = wp.clamp(d / BACKUP_D_ONE[c], 0.0, 1.0)
+        terms[c] = BACKUP_WEIGHTS[c] * x * x
+    bonus = float(0.0)
+    if terminated[w] != 0:
+        bonus = -BACKUP_BONUS
+    elif truncated[w] != 0:
+        bonus = BACKUP_BONUS
+    term_sums[w, 0] = term_sums[w, 0] + r_action
+    for c in range(3):
+        term_sums[w, 1 + c] = term_sums[w, 1 + c] + terms[c]
+    term_sums[w, 4] = term_sums[w, 4] + bonus
+    reward[w] = r_action + terms[0] + terms[1] + terms[2] + bonus

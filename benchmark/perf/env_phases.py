@@ -80,12 +80,12 @@ def _ppo_update_seconds(env, torch_device: str) -> float:
 
     from benchmark.envs.rsl import RslVecEnv
     from benchmark.training import TrainConfig
-    from benchmark.training.trainer import _runner_class
+    from benchmark.training.trainer import runner_class
 
     cfg = TrainConfig(env=env.config)
     venv = RslVecEnv(env)
     with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints the networks
-        runner = _runner_class()(venv, cfg.ppo(), log_dir=None, device=venv.device)
+        runner = runner_class()(venv, cfg.ppo(), log_dir=None, device=venv.device)
     obs = venv.get_observations().to(venv.device)
     with torch.inference_mode():
         for _ in range(cfg.steps_per_iteration):

@@ -44,7 +44,7 @@ def main(argv=None):
                                     num_worlds=args.worlds, device=args.device, seed=args.seed,
                                     fidelity=args.fidelity, judge_samples=args.judge_samples, dt=args.dt,
                                     episode_seconds=args.episode_seconds,
-                                    bookkeeping=training_bookkeeping(args.scene, args.bookkeeping)),
+                                    bookkeeping=training_bookkeeping(args.scene, args.bookkeeping, args.task)),
                       iterations=args.iterations)
 
     def progress(done, total, r):

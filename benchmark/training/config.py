@@ -10,14 +10,15 @@ from benchmark import registry
 from benchmark.envs.config import EnvConfig
 
 
-def training_bookkeeping(scene: str, choice: str = "auto") -> str:
+def training_bookkeeping(scene: str, choice: str = "auto", task: str = "reach") -> str:
     """Where a training environment's bookkeeping runs (EnvConfig.bookkeeping): "auto" is the device in static
-    scenes (no host read per step, benchmark.envs.device_books) and the host where obstacles move."""
+    scenes (no host read per step, benchmark.envs.device_books) and the host where obstacles move or where the
+    task starts in motion (backup)."""
     if choice != "auto":
         return choice
     from scenes.catalog import scene_spec
 
-    return "host" if scene_spec(scene).moving else "device"
+    return "host" if scene_spec(scene).moving or task == "backup" else "device"
 
 
 @dataclasses.dataclass(frozen=True)

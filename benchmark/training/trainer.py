@@ -127,7 +127,7 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
     env = make_env(cfg.env)
     env.keep_finished = False
     venv = RslVecEnv(env)
-    _Runner = _runner_class()
+    _Runner = runner_class()
     log = open(run_dir / "train.log", "a")
     with contextlib.redirect_stdout(log):
         runner = _Runner(venv, cfg.ppo(), log_dir=str(run_dir / "tensorboard"), device=venv.device)
@@ -218,7 +218,7 @@ def _comparable(d: dict) -> dict:
     return d | {"env": {k: v for k, v in d["env"].items() if k != "bookkeeping"}}
 
 
-def _runner_class():
+def runner_class():
     from rsl_rl.runners import OnPolicyRunner
 
     class Runner(OnPolicyRunner):
