@@ -4,7 +4,8 @@
 - `ScriptedReach` (scripted.py): a joint-space reaching controller, no training;
 - `BangBangPolicy` (adversarial.py): actions at +-1 with random sign flips (15 % per step), an adversary for
   the braking shield's certified check;
-- `HumanReachAgent` (human.py): what moves the human of the human scene.
+- `HumanReachAgent` (human.py): what moves the human of the human scene: the trained human (section 4.6, PPO on
+  `benchmark.envs.human_reach`, `python -m benchmark.training.human`) or the scripted reaching controller.
 - `PPOPolicy` (ppo.py): a policy trained by `shieldbench train`, from its exported file ("ppo:PATH").
 """
 

@@ -33,7 +33,7 @@ wp.set_module_options({"enable_backward": False})
 KP, KD = 25.0, 9.0  # desired acceleration = KP (target - q) - KD qd (1/s^2, 1/s): about critically damped
 ARRIVED = 0.05  # rad and rad/s: a target counts as reached (scripted)
 HUMAN_POLICIES = ("trained", "scripted")
-DEFAULT_POLICY = "scripted"  # "trained" once its policy is committed
+DEFAULT_POLICY = "trained"
 TRAINED_POLICY = Path(__file__).resolve().parents[2] / "results" / "policies" / "human-reach-s0" / "policy.pt"
 
 __all__ = ["ARRIVED", "DEFAULT_POLICY", "HUMAN_POLICIES", "KD", "KP", "REACH_HIGH", "REACH_LOW", "TARGET_TIMEOUT",

@@ -1,9 +1,11 @@
 """A PettingZoo ParallelEnv over one world of a batched environment: one agent per robot (and the human).
 
-Agents are the scene's robots (`iiwa_0` ... `iiwa_2`, `armar6`) and, in the human scene, `human`, whose actions
-then drive the human's arms through its kinematic shield instead of the scripted reaching controller. With
-`single_agent=True` the robots are driven as one agent, `robots`, as the thesis does for two and three arms.
-Every agent observes the world's full observation (plus, for the human, its own joint state) and receives the
+Agents are the scene's robots (`iiwa_0` ... `iiwa_2`, `armar6`) and, in the human scene, `human`: the scene's
+human agent (`benchmark.agents.human.HumanReachAgent`, by default the trained human of section 4.6), which moves the
+human's arms through its kinematic shield in every step that gives no action for `human`; an action given for it
+replaces the agent's for that step. With `single_agent=True` the robots are driven as one agent, `robots`, as the
+thesis does for two and three arms. Every agent observes the world's full observation (plus, for the human, what
+the trained human observes: its joint p, v, a and its target, `HumanReachAgent.observation`) and receives the
 shared reward; both views step the same batched core (`benchmark.envs.BatchedEnv` with one world).
 """
 
@@ -34,15 +36,16 @@ class SceneParallelEnv(ParallelEnv):
         self.agents = []
         self._seed = seed
 
-    def _set_human_action(self, action: np.ndarray):
-        """The human agent's next action (8,) in [-1, 1]; it replaces the scripted human's."""
+    def _set_human_action(self, action: np.ndarray | None):
+        """The human's next action (8,) in [-1, 1], replacing the human agent's own; None: the agent's own."""
         import warp as wp
 
-        self._env.human_action = wp.array(np.asarray(action, np.float32).reshape(1, -1), device=self._env.device)
+        self._env.human_action = None if action is None else \
+            wp.array(np.asarray(action, np.float32).reshape(1, -1), device=self._env.device)
 
     @functools.lru_cache(maxsize=None)  # noqa: B019 - spaces must be the same object every call (PettingZoo)
     def observation_space(self, agent):
-        size = self._env.observation_size + (self._env.scene.moving.observation_size if agent == "human" else 0)
+        size = self._env.observation_size + (self._env.human.observation().shape[1] if agent == "human" else 0)
         return gymnasium.spaces.Box(-np.inf, np.inf, (size,), np.float32)
 
     @functools.lru_cache(maxsize=None)  # noqa: B019
@@ -56,7 +59,7 @@ class SceneParallelEnv(ParallelEnv):
         out = {}
         for agent in self.agents:
             if agent == "human":
-                out[agent] = np.concatenate([obs, self._env.scene.moving.observation().numpy()[0]])
+                out[agent] = np.concatenate([obs, self._env.human.observation().numpy()[0]])
             else:
                 out[agent] = obs.copy()
         return out
@@ -66,7 +69,7 @@ class SceneParallelEnv(ParallelEnv):
             self._env.rng = np.random.default_rng(seed)
         self.agents = list(self.possible_agents)
         if self._human:
-            self._set_human_action(np.zeros(self._env.scene.num_human_joints, np.float32))
+            self._set_human_action(None)
         obs = self._env.reset()
         return self._observations(obs), {a: {} for a in self.agents}
 
@@ -74,6 +77,8 @@ class SceneParallelEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() after the episode ended: call reset()")
         robot = np.zeros((1, self._env.num_actions), np.float32)
+        if self._human:
+            self._set_human_action(None)  # the human agent's own action unless `human` acts
         for agent, action in actions.items():
             if agent not in self.agents:
                 raise ValueError(f"unknown or finished agent {agent!r}; active agents: {self.agents}")
