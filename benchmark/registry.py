@@ -12,6 +12,7 @@ from baselines.qp import QPConfig, QPSafetyLayer
 from shields.base import ShieldConfig
 from shields.braking import BrakingConfig, BrakingShield
 from shields.kinematic import KinematicOnly
+from shields.learned_backup import LearnedBackupConfig, LearnedBackupShield
 
 
 @dataclasses.dataclass(frozen=True)
@@ -26,6 +27,10 @@ class ShieldEntry:
         if type(config) is not type(self.default_config):
             raise ValueError(f"{self.cls.__name__} takes a {type(self.default_config).__name__}, got "
                              f"{type(config).__name__}")
+        if self.cls is LearnedBackupShield:  # its backup policy comes from this layer (benchmark.agents.backup)
+            from benchmark.agents.backup import BackupPolicy
+
+            return self.cls(scene, dt=dt, config=config, backup=BackupPolicy(config.policy, scene))
         return self.cls(scene, dt=dt, config=config)
 
 
@@ -34,6 +39,7 @@ SHIELDS: dict[str, ShieldEntry] = {
     "kinematic": ShieldEntry(KinematicOnly, ShieldConfig()),
     "qp": ShieldEntry(QPSafetyLayer, QPConfig()),
     "braking": ShieldEntry(BrakingShield, BrakingConfig()),
+    "learned_backup": ShieldEntry(LearnedBackupShield, LearnedBackupConfig()),
     "penalty_soft": ShieldEntry(SoftPenalty, ShieldConfig()),
     "penalty_hard": ShieldEntry(HardPenalty, ShieldConfig()),
 }

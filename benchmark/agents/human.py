@@ -19,6 +19,7 @@ A caller may replace the controller's action through `step(..., action=...)`, as
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -118,6 +119,18 @@ class HumanReachAgent:
             raise ValueError(f"human policy file {path}: trained for decisions every {meta['dt']} s, the human moves "
                              f"every {self.dt} s (use the scripted human at this dt)")
         return module
+
+    def clone(self, body):
+        """An independent copy that moves `body` (a clone of this agent's body): the same policy, the targets' state
+        copied, the same random streams (a deterministic forecast steps it to the true future)."""
+        twin = copy.copy(self)
+        twin.body, twin.task = body, self.task.clone()
+        twin.target, twin.age, twin.need = twin.task.goal_q, twin.task.age, twin.task.need
+        return twin
+
+    def reseed(self, offset: int):
+        """Other random targets from the next one on (a stochastic forecast: one sampled future)."""
+        self.task.seed = (self.task.seed + int(offset)) % 2**31
 
     def reset(self, worlds=None):
         """A fresh target in the given worlds (default all); the body itself is reset by the scene first."""

@@ -21,6 +21,8 @@ what it saw in training.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import warp as wp
 
@@ -194,6 +196,14 @@ class HumanReachTask:
         """What the observation columns mean (checked against a policy file's, as `policy_file.check_layout`)."""
         return {"scene": "human", "task": LAYOUT_TASK, "targets": "one point, random arm",
                 "joints": list(self.limits.names), "blocks": [list(b) for b in OBSERVATION_BLOCKS]}
+
+    def clone(self):
+        """An independent copy (every per-world array copied): a forecast steps it ahead (benchmark.envs.forecast)."""
+        twin = copy.copy(self)
+        for name, value in vars(self).items():
+            if isinstance(value, wp.array):
+                setattr(twin, name, wp.clone(value))
+        return twin
 
     def request(self, worlds=None):
         """Mark worlds (default all; indices or a boolean mask) for a new target at the next `new_targets`."""

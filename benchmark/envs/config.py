@@ -10,6 +10,7 @@ import json
 import math
 
 from benchmark import registry
+from scenes.catalog import scene_spec
 from shields.base import ShieldConfig
 
 
@@ -37,7 +38,9 @@ class EnvConfig:
     fidelity: str = "kinematic"  # registry.FIDELITIES: "dynamic" tracks the setpoints in Newton's MuJoCo solver
     penalty: str | None = None  # registry.PENALTIES; default: the shield's own (the penalty baselines)
     measure_torque: bool | None = None  # torque metric; default: only under dynamic fidelity
-    human_policy: str = "scripted"  # registry.HUMAN_POLICIES: what moves the human of the human scene
+    # registry.HUMAN_POLICIES: what moves the human of the human scene: the trained human (section 4.6,
+    # results/policies/human-reach-s0) or the scripted reaching controller
+    human_policy: str = "trained"
     # the judge: poses checked per decision step, at t = dt k / n, k = 1..n (the actual robot under dynamic
     # fidelity, the setpoints under kinematic); 24 per 0.1 s is the thesis' 240 Hz (Table 4.2). Under dynamic
     # fidelity a multiple of the simulator's 24 sub-steps judges the actual joint positions interpolated linearly
@@ -122,6 +125,8 @@ class EnvConfig:
         for name, default in _ADDED_LATER.items():  # rows stored before these fields existed keep their hashes
             if d[name] == default:
                 d.pop(name)
+        if d["human_policy"] == "trained" and scene_spec(self.scene).moving != "human":
+            d["human_policy"] = "scripted"  # no human in the scene: the field changes nothing, the hash stays
         d["shield_config"] = dataclasses.asdict(self.resolved_shield_config)
         return d
 

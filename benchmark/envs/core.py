@@ -36,6 +36,7 @@ from benchmark.envs import kernels, tasks
 from benchmark.envs.config import EnvConfig
 from benchmark.envs.device_books import DeviceBooks
 from benchmark.envs.episodes import Episode, Episodes
+from benchmark.envs.forecast import make_forecast
 from benchmark.envs.state import EnvState
 from scenes.arrays import as_warp
 from scenes.scene import POSE_MARGIN_MOVING, SAFETY_DISTANCE, Scene, make as make_scene
@@ -87,8 +88,10 @@ class BatchedEnv:
         self.state = EnvState.allocate(self.num_worlds, self.num_actions, self.num_targets, self.num_arms,
                                        len(self.reward_terms), self.device)
         # what moves the human of the human scene, and an optional external action for it (PettingZoo's human)
-        self.human = None if scene.human is None else HumanReachAgent(scene.moving, self.dt, seed=scene.seed)
+        self.human = None if scene.human is None else \
+            HumanReachAgent(scene.moving, self.dt, seed=scene.seed, policy=config.human_policy)
         self.human_action = None
+        self._decisions = 0  # decision steps so far (a stochastic forecast's random streams are numbered by it)
         self._no_targets = wp.zeros((self.num_worlds, 0), dtype=wp.vec3, device=self.device)
         self._no_moving_obs = wp.zeros((self.num_worlds, 0), dtype=wp.float32, device=self.device)
         self._finished: list[Episodes] = []
@@ -105,14 +108,9 @@ class BatchedEnv:
         torque limits."""
         lim = scene.limits
         finite = np.isfinite(lim.position_min)
-        mid = np.where(finite, 0.5 * (np.where(finite, lim.position_min, 0) + np.where(finite, lim.position_max, 0)),
-                       0.0)
-        half = np.where(finite, 0.5 * (np.where(finite, lim.position_max, 1) - np.where(finite, lim.position_min, 0)),
-                        np.pi)
         f32 = lambda x: wp.array(np.asarray(x, np.float32), device=self.device)  # noqa: E731
-        self._p_mid, self._p_scale = f32(mid), f32(1.0 / half)
-        self._v_scale = f32(1.0 / np.maximum(lim.velocity_max, -lim.velocity_min))
-        self._a_scale = f32(1.0 / np.maximum(lim.acceleration_max, -lim.acceleration_min))
+        self._p_mid, self._p_scale, self._v_scale, self._a_scale = (
+            f32(x) for x in kernels.observation_scales(lim))
         self._p_lo = f32(np.where(finite, lim.position_min, -1e30) - 1e-4)
         self._p_hi = f32(np.where(finite, lim.position_max, 1e30) + 1e-4)
         self._v_max = f32(np.maximum(lim.velocity_max, -lim.velocity_min) * (1 + 1e-4))
@@ -193,6 +191,11 @@ class BatchedEnv:
     def _shield(self, action) -> ShieldResult:
         action = _as_actions(action, self.num_worlds, self.num_actions, self.device)
         s = self.state
+        if getattr(self.shield, "needs_forecast", False):  # the learned backup: the obstacles' future, as data
+            cfg = self.shield.config
+            self.shield.forecast = make_forecast(self, cfg.horizon + 1, cfg.samples,
+                                                 cfg.forecast == "deterministic", decision=self._decisions)
+        self._decisions += 1
         return self.shield.filter((s.q, s.qd, s.qdd), action)
 
     def _simulate(self, decision: ShieldResult) -> dict:

@@ -3,10 +3,22 @@ collisions, torques and kinematic violations), and picking the judged sub-steps.
 
 from __future__ import annotations
 
+import numpy as np
 import warp as wp
 
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
 wp.set_module_options({"enable_backward": False})
+
+
+def observation_scales(limits) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """How `observe_kernel` normalises the joints: (position mid, 1 / half range (continuous joints: 1 / pi),
+    1 / v_max, 1 / a_max), each (J,)."""
+    finite = np.isfinite(limits.position_min)
+    lo, hi = np.where(finite, limits.position_min, 0), np.where(finite, limits.position_max, 0)
+    mid = np.where(finite, 0.5 * (lo + hi), 0.0)
+    half = np.where(finite, 0.5 * (np.where(finite, limits.position_max, 1) - lo), np.pi)
+    return (mid, 1.0 / half, 1.0 / np.maximum(limits.velocity_max, -limits.velocity_min),
+            1.0 / np.maximum(limits.acceleration_max, -limits.acceleration_min))
 
 
 @wp.kernel

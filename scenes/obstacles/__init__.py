@@ -16,6 +16,9 @@ per-world counters and the scene's seed, so the same seed gives the same obstacl
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+
 import numpy as np
 import warp as wp
 
@@ -39,6 +42,35 @@ class MovingObstacles:
 
     def rigid_capsules_now(self, samples: int):
         return self.rigid_capsules_at(np.zeros(samples))
+
+    def clone(self):
+        """An independent copy (every per-world array copied, read-only tables shared): what a forecast steps
+        ahead without moving the real obstacles. Stepped with the same random streams, it takes their true
+        future; `reseed` it first for a sampled one."""
+        twin = copy.copy(self)
+        for name, value in vars(self).items():
+            if isinstance(value, wp.array) and not name.startswith("_targets"):
+                setattr(twin, name, wp.clone(value))
+        return twin
+
+    def reseed(self, offset: int):
+        """Give a clone other random streams from now on (a stochastic forecast: one sampled future); obstacles
+        without randomness (space) ignore it."""
+
+
+@dataclasses.dataclass
+class Forecast:
+    """The moving obstacles over a background rollout of `steps` decision steps with `samples` checks each, as
+    the environment forecasts them (the shield cannot know what moves them): the rigid capsules at every check
+    (p0, p1, radius, each (W, steps * samples, M)), the human's joint positions at every check (W, steps *
+    samples, 8), and the obstacles' observation at the start of every step (steps, W, size; index 0: now)."""
+
+    steps: int
+    samples: int
+    capsules: tuple | None
+    human_q: wp.array | None
+    observations: wp.array
+    deterministic: bool  # the true future (False: one sampled future)
 
 
 def world_mask(worlds, n: int, device) -> wp.array:

@@ -99,6 +99,12 @@ def _ball_observation_kernel(start: wp.array(dtype=wp.vec3), velocity: wp.array(
         out[w, 3 + i] = vel[i]
 
 
+@wp.kernel
+def _offset_kernel(counter: wp.array(dtype=wp.int32), offset: int):
+    w = wp.tid()
+    counter[w] = counter[w] + offset
+
+
 class Ball(MovingObstacles):
     """Balls thrown at the robot; a new one as soon as the last has flown past."""
 
@@ -141,6 +147,10 @@ class Ball(MovingObstacles):
         wp.launch(_ball_throw_kernel, dim=self.num_worlds,
                   inputs=[self.scene.seed, self._counter, self.need, self._target_points()],
                   outputs=[self.start, self.velocity, self.aim, self.flight, self.time], device=self.device)
+
+    def reseed(self, offset: int):
+        """Other throws from the next one on (the flight under way is physics: it stays)."""
+        wp.launch(_offset_kernel, dim=self.num_worlds, inputs=[self._counter, int(offset)], device=self.device)
 
     def step(self, dt: float):
         wp.launch(_ball_step_kernel, dim=self.num_worlds,

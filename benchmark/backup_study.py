@@ -1,0 +1,182 @@
+"""The thesis' study of the learned backup (section 4.6.2) beside ours: Tables 4.7, 4.8 and 4.9 for the space, ball
+and human scenes, written to results/thesis/ by `shieldbench thesis --table 4.7|4.8`.
+
+- Table 4.7 A (training settings): the share of backup-task episodes (20 steps from a random state in motion,
+  section 4.6.1) without a collision, random agent vs the trained backup policy.
+- Table 4.7 B and Table 4.8 (evaluation settings): the time until a collision from starts where the backup policy
+  is safe for a while (2 s for 4.7 B, 3 s for 4.8), for the backup policy alone (4.7 B) or a random task agent
+  behind the learned-backup shield with horizon N (4.8); Table 4.9: the share of those collisions that involve no
+  moving obstacle.
+
+"Safe for T s" is decided the way the thesis' experiments need it: a twin environment with the same seed starts
+in the same states with the same obstacle futures (the obstacles do not react to the robot), runs the backup
+policy for T s, and the worlds whose twin collides are left out. Each kept world then runs one long episode; the
+time until collision is the total time observed over the number of collisions (episodes that end without one
+count their time: the estimate of an exponential waiting time with censoring); "> T" where none collided.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+SCENES = ("space", "ball", "human")
+THESIS_4_7 = {"space": (38, 91, 2.6, "> 40 000"), "ball": (48, 91, 3.3, "85.4"), "human": (51, 94, 3.4, "> 40 000")}
+# Table 4.8: time to collision (s) of a random agent behind the learned backup, per horizon N
+HORIZONS = (0, 1, 5, 20, 30)
+THESIS_4_8 = {  # (scene, forecast) -> per N; the thesis' figures where the text of Table 4.8 gives them
+    ("ball", "stochastic"): (3.6, 10.4, 64.1, 160.3, 116.3),
+}
+
+
+def backup_policy(scene: str, root: Path = Path("results/policies")) -> Path:
+    return root / f"{scene}-backup-s0" / "policy.pt"
+
+
+@dataclasses.dataclass
+class Waiting:
+    """Collisions over the observed time of the kept worlds."""
+
+    worlds: int  # kept (safe start)
+    collisions: int
+    seconds: float  # observed in total
+    without_moving: int  # collisions that involve no moving obstacle (self or static only)
+
+    @property
+    def time_to_collision(self) -> float:
+        return self.seconds / self.collisions if self.collisions else float("inf")
+
+    def text(self) -> str:
+        if not self.collisions:
+            return f"> {self.seconds:.0f} s"
+        return f"{self.time_to_collision:.1f} s"
+
+
+def _agent(name: str, env, seed: int):
+    from benchmark.agents import make_policy
+
+    return make_policy(name, env, seed=seed)
+
+
+def _safe_starts(scene: str, task: str, worlds: int, seconds: float, seed: int, device: str, env_fields: dict,
+                 backup: Path) -> np.ndarray:
+    """(W,) bool: the worlds where the backup policy, from the environment's first start, runs `seconds` without
+    a collision (the twin environment: same seed, same starts, same obstacle futures)."""
+    from benchmark.envs import make_env
+
+    twin = make_env(scene, task=task, shield="kinematic", num_worlds=worlds, seed=seed, device=device, **env_fields)
+    policy = _agent(f"ppo:{backup}", twin, seed) if task == "backup" else None
+    if policy is None:
+        from benchmark.agents.backup import BackupPolicy
+
+        inner = BackupPolicy(backup, twin.scene)
+        moving = twin.scene.moving
+
+        def policy(obs):
+            s = twin.state
+            return inner(s.q, s.qd, s.qdd, moving.observation())
+    safe = np.ones(worlds, bool)
+    for _ in range(int(round(seconds / twin.dt))):
+        _, _, term, _, _ = twin.step(policy(twin.observe()))
+        safe &= term.numpy() == 0
+    return safe
+
+
+def waiting_time(scene: str, agent: str, shield: str = "kinematic", shield_options: dict | None = None,
+                 task: str = "reach", worlds: int = 64, seconds: float = 60.0, safe_for: float = 3.0, seed: int = 0,
+                 device: str = "cpu", backup: Path | None = None, judge_samples: int = 6, progress=None) -> Waiting:
+    """The time until a collision of `agent` ("random" or "ppo:PATH") behind `shield` in `scene`, over one
+    episode of up to `seconds` per world, from starts where the backup policy is safe for `safe_for` s."""
+    from benchmark.envs import make_env
+
+    backup = backup or backup_policy(scene)
+    fields = {"episode_seconds": seconds, "judge_samples": judge_samples}
+    keep = _safe_starts(scene, task, worlds, safe_for, seed, device, fields, backup)
+    options = dict(shield_options or {})
+    if shield == "learned_backup":
+        options.setdefault("policy", str(backup))
+    env = make_env(scene, task=task, shield=shield, num_worlds=worlds, seed=seed, device=device,
+                   shield_options=options or None, **fields)
+    policy = _agent(agent, env, seed + 1)
+    alive = np.ones(worlds, bool)
+    seconds_seen = np.zeros(worlds)
+    hit = np.zeros(worlds, bool)
+    moving_hit = np.zeros(worlds, bool)
+    env.keep_finished = False
+    steps = int(round(seconds / env.dt))
+    obs = env.observe()
+    for i in range(steps):
+        obs, _, term, trunc, info = env.step(policy(obs))
+        seconds_seen[alive] += env.dt
+        ended = info["episodes"]
+        for k, w in enumerate(ended.world):
+            if alive[w]:
+                alive[w] = False
+                hit[w] = bool(ended.collided[k].any())
+                moving_hit[w] = bool(ended.collided[k][2])
+        if progress is not None:
+            progress(i + 1, steps)
+        if not alive[keep].any():
+            break
+    kept = keep
+    return Waiting(worlds=int(kept.sum()), collisions=int(hit[kept].sum()), seconds=float(seconds_seen[kept].sum()),
+                   without_moving=int((hit & ~moving_hit)[kept].sum()))
+
+
+def collision_free_share(scene: str, agent: str, episodes: int = 1000, seed: int = 0, device: str = "cpu",
+                         worlds: int = 500) -> float:
+    """Table 4.7 A: the share of backup-task episodes (2 s from a random state in motion) without a collision."""
+    from benchmark.envs import make_env
+
+    env = make_env(scene, task="backup", shield="kinematic", num_worlds=worlds, seed=seed, device=device,
+                   episode_seconds=2.0, judge_samples=6)
+    policy = _agent(agent, env, seed + 1)
+    free, done = 0, 0
+    obs = env.observe()
+    env.keep_finished = False
+    while done < episodes:
+        obs, _, _, _, info = env.step(policy(obs))
+        ended = info["episodes"]
+        take = min(len(ended), episodes - done)
+        free += int((~ended.collided[:take].any(axis=1)).sum())
+        done += take
+    return free / episodes
+
+
+def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int = 64, progress=None) -> list[dict]:
+    rows = []
+    for scene in SCENES:
+        trained = f"ppo:{backup_policy(scene)}"
+        row = {"scene": scene, "thesis": THESIS_4_7[scene]}
+        for name, agent in (("random", "random"), ("trained", trained)):
+            row[f"free_{name}"] = collision_free_share(scene, agent, device=device)
+            w = waiting_time(scene, agent, task="backup", worlds=worlds, seconds=seconds, safe_for=2.0,
+                             device=device, progress=progress)
+            row[f"wait_{name}"] = dataclasses.asdict(w) | {"text": w.text()}
+        rows.append(row)
+        _write(out, "table_4_7.json", rows)
+    return rows
+
+
+def table_4_8(out: Path, device: str = "cpu", seconds: float = 30.0, worlds: int = 32, horizons=HORIZONS,
+              progress=None) -> list[dict]:
+    rows = []
+    for scene in SCENES:
+        for forecast in ("deterministic",) if scene == "space" else ("stochastic", "deterministic"):
+            row = {"scene": scene, "forecast": forecast, "thesis": THESIS_4_8.get((scene, forecast))}
+            for n in horizons:
+                w = waiting_time(scene, "random", shield="learned_backup",
+                                 shield_options={"horizon": n, "forecast": forecast}, worlds=worlds, seconds=seconds,
+                                 safe_for=3.0, device=device, progress=progress)
+                row[f"N={n}"] = dataclasses.asdict(w) | {"text": w.text()}
+            rows.append(row)
+            _write(out, "table_4_8.json", rows)
+    return rows
+
+
+def _write(out: Path, name: str, rows):
+    out.mkdir(parents=True, exist_ok=True)
+    (out / name).write_text(json.dumps(rows, indent=1, default=float) + "\n")

@@ -1,0 +1,139 @@
+"""The learned-backup shield (issue "contribution C, part 1"; thesis section 4.6): its background rollout equals
+stepping the backup policy by hand world by world, N = 0 checks only the candidate step, deterministic forecasts
+equal the obstacles' realised motion (and stochastic ones do not), and a rollout that collides hands over to the
+backup policy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import warp as wp
+
+from benchmark import registry
+from benchmark.agents.backup import BackupPolicy
+from benchmark.envs import EnvConfig, make_env
+from benchmark.envs.forecast import make_forecast
+from benchmark.training import TrainConfig, train
+
+
+@pytest.fixture(scope="module")
+def backup_file(tmp_path_factory):
+    """A backup policy for the ball scene, briefly trained (its quality does not matter here)."""
+    cfg = TrainConfig(env=EnvConfig(scene="ball", task="backup", shield="kinematic", num_worlds=16, seed=1,
+                                    episode_seconds=2.0, judge_samples=3), steps_per_iteration=8, iterations=1)
+    return train(cfg, tmp_path_factory.mktemp("backup") / "run").policy
+
+
+def _env(policy, scene="ball", worlds=8, **options):
+    return make_env(scene, shield="learned_backup", num_worlds=worlds, seed=4, episode_seconds=30.0,
+                    shield_options={"policy": str(policy), **options})
+
+
+def _state(env):
+    s = env.state
+    return s.q, s.qd, s.qdd
+
+
+def test_rollout_equals_the_backup_policy_stepped_by_hand(backup_file):
+    env = _env(backup_file, horizon=4)
+    shield, rng = env.shield, np.random.default_rng(0)
+    for _ in range(3):
+        env.step(rng.uniform(-1, 1, (env.num_worlds, env.num_actions)).astype(np.float32))
+    cfg = shield.config
+    shield.forecast = make_forecast(env, cfg.horizon + 1, cfg.samples, True)
+    action = wp.array(rng.uniform(-1, 1, (env.num_worlds, env.num_actions)).astype(np.float32), device=env.device)
+    roll = shield.rollout(_state(env), action)
+    poses = roll["poses"].numpy()
+    # by hand, one world at a time: the candidate step, then the backup policy where the rollout stands
+    policy = BackupPolicy(backup_file, env.scene)
+    kin, f = shield.kinematic, shield.forecast
+    obs = [f.observations.numpy()[i] for i in range(cfg.horizon + 1)]
+    for w in (0, 3, 7):
+        cur = tuple(wp.array(x.numpy()[w:w + 1], device=env.device) for x in _state(env))
+        qdd_next = kin.next_acceleration(wp.array(action.numpy()[w:w + 1], device=env.device), *cur)
+        for i in range(cfg.horizon + 1):
+            if i:
+                a = policy(*cur, wp.array(obs[i][w:w + 1], device=env.device))
+                qdd_next = kin.next_acceleration(a, *cur)
+            qs = kin.interpolate(*cur, qdd_next, cfg.samples)[0].numpy()[0]
+            np.testing.assert_allclose(poses[w, i * cfg.samples:(i + 1) * cfg.samples], qs, rtol=0, atol=1e-6)
+            cur = kin.step(*cur, qdd_next)
+
+
+def test_horizon_zero_checks_only_the_candidate_step(backup_file):
+    env = _env(backup_file, worlds=64, horizon=0, safety_distance=0.05)
+    shield, rng = env.shield, np.random.default_rng(1)
+    shield.forecast = make_forecast(env, 1, 3, True)
+    action = wp.array(rng.uniform(-1, 1, (64, env.num_actions)).astype(np.float32), device=env.device)
+    roll = shield.rollout(_state(env), action)
+    q, qd, qdd = _state(env)
+    qs = shield.kinematic.interpolate(q, qd, qdd, shield.kinematic.next_acceleration(action, q, qd, qdd), 3)[0]
+    d = env.scene.distances(qs, moving=shield.forecast.capsules).distance.numpy()
+    np.testing.assert_array_equal(roll["unsafe"].numpy(), (d.min(axis=(1, 2)) < 0.05).astype(np.int32))
+    assert roll["poses"].shape[1] == 3
+
+
+@pytest.mark.parametrize("scene", ["space", "ball"])
+def test_deterministic_forecasts_are_the_realised_motion(scene):
+    env = make_env(scene, shield="kinematic", num_worlds=32, seed=7, judge_samples=3, episode_seconds=30.0)
+    steps, n = 6, 3
+    sure = make_forecast(env, steps, n, True)
+    guess = make_forecast(env, steps, n, False)
+    ended = np.zeros(env.num_worlds, bool)
+    times = env.dt * (np.arange(1, n + 1) / n - 1.0)  # the step just simulated, from its end
+    differs = 0.0
+    for i in range(steps):
+        np.testing.assert_allclose(sure.observations.numpy()[i][~ended], env.scene.moving.observation().numpy()[~ended],
+                                   atol=1e-6)
+        _, _, term, trunc, _ = env.step(np.zeros((env.num_worlds, env.num_actions), np.float32))
+        ended |= term.numpy() == 1  # a collision resets that world's obstacles
+        real = [x.numpy() for x in env.scene.moving.rigid_capsules_at(times)]
+        for part, forecast in zip(real, sure.capsules):
+            np.testing.assert_allclose(forecast.numpy()[:, i * n:(i + 1) * n][~ended], part[~ended], atol=1e-5)
+        differs = max(differs, np.abs(guess.capsules[0].numpy()[:, i * n:(i + 1) * n] - real[0])[~ended].max())
+    if scene == "space":
+        assert differs < 1e-5  # no randomness: a sampled future is the future
+    assert not np.allclose(sure.observations.numpy(), 0)
+
+
+def test_unsafe_rollouts_hand_over_to_the_backup_policy(backup_file):
+    env = _env(backup_file, worlds=64, horizon=2, safety_distance=10.0)  # every rollout is "unsafe"
+    rng = np.random.default_rng(3)
+    _, _, _, _, info = env.step(rng.uniform(-1, 1, (64, env.num_actions)).astype(np.float32))
+    assert info["adjusted"].numpy().all()
+    env = _env(backup_file, worlds=64, horizon=2, safety_distance=0.0)
+    _, _, _, _, info = env.step(rng.uniform(-1, 1, (64, env.num_actions)).astype(np.float32))
+    assert 0 <= info["adjusted"].numpy().mean() < 1
+
+
+def test_bad_options_and_missing_policies_are_clear_errors(tmp_path):
+    with pytest.raises(ValueError, match="horizon must be an integer"):
+        registry.shield_config("learned_backup", horizon=-1)
+    with pytest.raises(ValueError, match="unknown forecast"):
+        registry.shield_config("learned_backup", forecast="oracle")
+    with pytest.raises(ValueError, match="no backup policy file"):
+        make_env("ball", shield="learned_backup", num_worlds=2, shield_options={"policy": str(tmp_path / "x.pt")})
+
+
+def test_a_stochastic_ball_forecast_keeps_the_flight_under_way_and_samples_the_next_throws():
+    env = make_env("ball", shield="kinematic", num_worlds=32, seed=8, episode_seconds=30.0)
+    sure, guess = make_forecast(env, 20, 3, True), make_forecast(env, 20, 3, False)
+    a, b = sure.capsules[0].numpy(), guess.capsules[0].numpy()
+    np.testing.assert_array_equal(a[:, :3], b[:, :3])  # the ball in the air flies on
+    assert np.mean(np.abs(a[:, -3:] - b[:, -3:]).max(axis=(1, 2)) > 0.1) > 0.5  # 2 s on: other throws
+
+
+def test_a_deterministic_human_forecast_is_where_the_trained_human_goes():
+    env = make_env("human", shield="kinematic", num_worlds=16, seed=9, episode_seconds=30.0, judge_samples=3)
+    steps, n = 8, 3
+    sure, guess = make_forecast(env, steps, n, True), make_forecast(env, steps, n, False)
+    ended = np.zeros(env.num_worlds, bool)
+    for i in range(steps):
+        np.testing.assert_allclose(sure.observations.numpy()[i][~ended],
+                                   env.scene.moving.observation().numpy()[~ended], atol=1e-5)
+        _, _, term, _, _ = env.step(np.zeros((env.num_worlds, env.num_actions), np.float32))
+        ended |= term.numpy() == 1
+        end_of_step = sure.human_q.numpy()[:, (i + 1) * n - 1]
+        np.testing.assert_allclose(end_of_step[~ended], env.scene.moving.q.numpy()[~ended], atol=1e-5)
+    assert env.human.policy == "trained"
+    assert not np.allclose(sure.human_q.numpy(), guess.human_q.numpy())  # other targets, another future
