@@ -180,3 +180,55 @@ def table_4_8(out: Path, device: str = "cpu", seconds: float = 30.0, worlds: int
 def _write(out: Path, name: str, rows):
     out.mkdir(parents=True, exist_ok=True)
     (out / name).write_text(json.dumps(rows, indent=1, default=float) + "\n")
+
+
+TABLES = ("4.7", "4.8")  # Table 4.9 comes with 4.8 (the same runs)
+
+
+def evaluate(table: str, out: Path, device: str = "cpu", worlds: int | None = None, seconds: float | None = None,
+             progress=None) -> list[dict]:
+    if table == "4.7":
+        return table_4_7(out, device=device, worlds=worlds or 64, seconds=seconds or 60.0, progress=progress)
+    if table == "4.8":
+        return table_4_8(out, device=device, worlds=worlds or 32, seconds=seconds or 30.0, progress=progress)
+    raise ValueError(f"backup study: no table {table!r}; tables: {', '.join(TABLES)}")
+
+
+def markdown(table: str, rows: list[dict]) -> str:
+    if table == "4.7":
+        lines = ["# Thesis Table 4.7 beside shieldbench", "",
+                 "Backup policies trained on the backup task (section 4.6.1, eq. 4.11; "
+                 "`results/policies/<scene>-backup-s0/`). A: share of 1000 episodes of 20 steps from random states "
+                 "in motion without a collision. B: time until a collision from starts where the backup policy is "
+                 "safe for 2 s (a twin environment with the same seed and obstacle futures runs it first), one "
+                 "episode per kept world, total observed time over collisions. Thesis / ours; regenerate with "
+                 "`shieldbench thesis --table 4.7`.", "",
+                 "| scene | A: random agent | A: trained agent | B: random agent | B: trained agent | B: worlds kept, "
+                 "time observed |", "| --- | --- | --- | --- | --- | --- |"]
+        for r in rows:
+            t = r["thesis"]
+            lines.append(f"| {r['scene']} | {t[0]} / {100 * r['free_random']:.0f} % | {t[1]} / "
+                         f"{100 * r['free_trained']:.0f} % | {t[2]} s / {r['wait_random']['text']} | {t[3]} s / "
+                         f"{r['wait_trained']['text']} | {r['wait_trained']['worlds']}, "
+                         f"{r['wait_trained']['seconds']:.0f} s |")
+        return "\n".join(lines) + "\n"
+    lines = ["# Thesis Tables 4.8 and 4.9 beside shieldbench", "",
+             "A random task agent behind the learned-backup shield (`shields.learned_backup`, horizon N, the "
+             "committed backup policy of each scene), from starts where the backup policy is safe for 3 s; time "
+             "until a collision (total observed time over collisions) and, in brackets, the share of collisions "
+             "that involve no moving obstacle (Table 4.9). Thesis figures where given; regenerate with "
+             "`shieldbench thesis --table 4.8`.", "",
+             "| scene, forecast | " + " | ".join(f"N = {n}" for n in HORIZONS) + " |",
+             "| --- | " + " | ".join("---" for _ in HORIZONS) + " |"]
+    for r in rows:
+        cells = []
+        for i, n in enumerate(HORIZONS):
+            w = r.get(f"N={n}")
+            if w is None:
+                cells.append("-")
+                continue
+            share = f" ({100 * w['without_moving'] / w['collisions']:.0f} %)" if w["collisions"] else ""
+            thesis = f"{r['thesis'][i]} s / " if r.get("thesis") else ""
+            cells.append(f"{thesis}{w['text']}{share}")
+        lines.append(f"| {r['scene']}, {r['forecast']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

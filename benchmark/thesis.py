@@ -138,6 +138,8 @@ def policy_file(row: Row, root: Path = POLICIES_DIR) -> Path:
 def policy_name(env: dict) -> str:
     """A policy's folder under results/policies/ from its environment config: scene, target mode (reach) or task
     and decision frequency (velocity, Table 3.1 trains at 240 and 20 Hz), shield, seed."""
+    if env["task"] == "backup":  # the learned backup of a moving-obstacle scene (benchmark.agents.backup)
+        return f"{env['scene']}-backup-s{env['seed']}"
     what = env["targets"] if env["task"] == "reach" else f"{env['task']}-{round(1 / env['dt'])}hz"
     return f"{env['scene']}-{what}-{env['shield']}-s{env['seed']}"
 

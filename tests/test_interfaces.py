@@ -16,13 +16,22 @@ from shields.braking import BrakingConfig, Reason
 
 @pytest.mark.parametrize("name", list(registry.SHIELDS))
 def test_every_shield_implements_the_interface(name):
-    scene = scenes.make("one_iiwa", num_worlds=3, fidelity="kinematic", seed=1)
+    # the learned backup needs moving obstacles (its committed backup policy is the space scene's)
+    scene = scenes.make("space" if name == "learned_backup" else "one_iiwa", num_worlds=3, fidelity="kinematic",
+                        seed=1)
     shield = registry.make_shield(name, scene)
     assert isinstance(shield, Shield) and shield.name == name
     assert isinstance(shield.config, ShieldConfig)
     q = scene.sample_poses()
     qd, qdd = wp.zeros_like(q), wp.zeros_like(q)
     shield.reset(q, qd, qdd)
+    if getattr(shield, "needs_forecast", False):  # what the environment hands it before every decision
+        from types import SimpleNamespace
+
+        from benchmark.envs.forecast import make_forecast
+
+        env = SimpleNamespace(scene=scene, dt=0.1, num_worlds=3, device=scene.device, human=None)
+        shield.forecast = make_forecast(env, shield.config.horizon + 1, shield.config.samples, True)
     action = wp.array(np.random.default_rng(0).uniform(-1, 1, (3, 7)).astype(np.float32))
     result = shield.filter((q, qd, qdd), action)
     assert isinstance(result, ShieldResult)

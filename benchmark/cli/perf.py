@@ -145,3 +145,34 @@ def perf_env(
         table.add_row(str(r.worlds), f"{r.steps_per_s:.3g}", f"{r.steps_per_s_with_inference:.3g}")
     console.print(table)
 
+
+
+@perf_app.command("learned-backup")
+def perf_learned_backup(
+    scenes: str = typer.Option("space,ball,human", help="comma-separated scenes with moving obstacles"),
+    horizons: str = typer.Option("0,5,20", help="comma-separated horizons N (backup steps after the candidate)"),
+    worlds: str = typer.Option("1", help="comma-separated world counts"),
+    device: str = typer.Option("cpu", help="Warp and torch device"),
+    seconds: float = typer.Option(1.0, help="minimum timed seconds per measurement"),
+    out: Path = typer.Option(None, help="also write the figures to this JSON file"),
+):
+    """The learned-backup shield's computation time over trajectory time per world (thesis Table 4.10)."""
+    from benchmark import machine
+    from benchmark.perf import learned_backup as perf
+
+    rows = []
+    for scene in scenes.split(","):
+        check_scene(scene)
+        rows += perf.run(scene, parse_ints(horizons), parse_ints(worlds), device, seconds)
+    where = machine.describe(device)
+    table = Table(title=f"Learned-backup shield, random task agent: computation time / trajectory time per world\n"
+                        f"{where}")
+    for col in ("scene", "N", "worlds", "ms per decision", "real-time ratio per world"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(r.scene, str(r.horizon), str(r.worlds), f"{r.seconds_per_decision * 1e3:.2f}",
+                      f"{100 * r.real_time_ratio:.3g} %")
+    console.print(table)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"machine": where, "rows": [r.__dict__ for r in rows]}, indent=2) + "\n")

@@ -153,7 +153,8 @@ def perf_train(
 def thesis_cmd(
     table: str = typer.Option("4.3", help="the thesis table: 3.1 (velocity maximisation: mapping vs penalties), "
                                           "4.3 (trained agents behind the braking shield), 4.4 "
-                                          "(ARMAR-6 with and without the shield), 4.5 (torque limits at 60 %)"),
+                                          "(ARMAR-6 with and without the shield), 4.5 (torque limits at 60 %), 4.7 "
+                                          "(learned backup policies), 4.8 (with 4.9: the learned-backup shield)"),
     publish: Path = typer.Option(None, help="first copy this finished training run to results/policies/<row>/"),
     device: str = typer.Option("cpu", help="Warp device for the evaluation"),
     worlds: int = typer.Option(300, min=1, help="worlds evaluated in parallel"),
@@ -161,12 +162,21 @@ def thesis_cmd(
 ):
     """The thesis' trained-agent table beside ours: every committed policy evaluated on 900 episodes of 8 s,
     written to OUT/table_<N>.md (rows without a policy say "not trained yet")."""
-    from benchmark import thesis
+    from benchmark import backup_study, thesis
     from benchmark.cli.common import progress_bar
 
-    if table not in thesis.TABLES:
-        fail(f"--table: {table!r}; tables: {', '.join(thesis.TABLES)}")
+    if table not in thesis.TABLES and table not in backup_study.TABLES:
+        fail(f"--table: {table!r}; tables: {', '.join((*thesis.TABLES, *backup_study.TABLES))}")
     check_device(device)
+    if table in backup_study.TABLES:  # the learned backup's study (section 4.6.2)
+        with progress_bar() as bar:
+            task = bar.add_task(f"table {table}", total=1)
+            rows = backup_study.evaluate(table, out, device=device,
+                                         progress=lambda done, total: bar.update(task, completed=done, total=total))
+        text = backup_study.markdown(table, rows)
+        (out / f"table_{table.replace('.', '_')}.md").write_text(text)
+        console.print(text, markup=False, highlight=False)
+        return
     if publish is not None:
         try:
             console.print(f"published {thesis.publish(publish)}", markup=False, highlight=False)

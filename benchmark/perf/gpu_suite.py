@@ -16,14 +16,14 @@ import numpy as np
 import warp as wp
 
 STATIC_SCENES = ("three_iiwas", "one_iiwa", "two_iiwas", "armar6")  # the braking parts: every static scene
-PARTS = ("braking", "env", "kinematic", "distance", "certified", "dynamic", "train")
+PARTS = ("braking", "env", "kinematic", "distance", "certified", "dynamic", "train", "learned_backup")
 
 # World counts per part: "full" on the GPU; "tiny" runs the same code paths (the same kernels, defined in the
 # same order) in seconds, for compiling the kernels ahead of time on a CPU.
 SIZES = {
     "full": {"kinematic": (1, 4096, 65536, 1048576, 4194304), "distance": (1, 4096, 65536),
              "braking": (1, 4096, 16384, 65536), "env": (1, 64, 4096, 65536), "certified": (1, 4096, 16384, 65536),
-             "dynamic": (1, 64, 4096), "train": (1, 1024, 4096, 16384)},
+             "dynamic": (1, 64, 4096), "train": (1, 1024, 4096, 16384), "learned_backup": (1, 4096)},
     "tiny": {part: (1,) for part in PARTS},
 }
 
@@ -151,8 +151,21 @@ def _train(device, worlds, min_seconds, report):
     report["train_one_iiwa_braking"] = rows
 
 
+def _learned_backup(device, worlds, min_seconds, report):
+    """The learned-backup shield (Table 4.10): computation time over trajectory time per world, N = 0 and 20."""
+    from benchmark.perf import learned_backup
+
+    for scene in ("space", "ball", "human"):
+        rows = learned_backup.run(scene, (0, 20), worlds, device, min_seconds=min_seconds)
+        report[f"learned_backup_{scene}"] = [r.__dict__ for r in rows]
+        for r in rows:
+            print(f"learned backup {scene} N={r.horizon:>2} W={r.worlds:>6}: {r.seconds_per_decision * 1e3:.2f} ms "
+                  f"per decision, real-time ratio per world {r.real_time_ratio:.2e}", flush=True)
+
+
 RUNNERS = {"kinematic": _kinematic, "distance": _distance, "braking": _braking, "env": _env,
-           "certified": _certified, "dynamic": _dynamic, "train": _train}
+           "certified": _certified, "dynamic": _dynamic, "train": _train,
+           "learned_backup": _learned_backup}
 
 
 def run(parts, device: str, sizes: str = "full", min_seconds: float = 0.3) -> dict:

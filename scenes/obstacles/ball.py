@@ -105,6 +105,9 @@ def _offset_kernel(counter: wp.array(dtype=wp.int32), offset: int):
     counter[w] = counter[w] + offset
 
 
+EVADING_LINKS = ("link_4", "link_5", "link_6", "link_7")  # what a throw is aimed at (see Ball._target_points)
+
+
 class Ball(MovingObstacles):
     """Balls thrown at the robot; a new one as soon as the last has flown past."""
 
@@ -124,12 +127,14 @@ class Ball(MovingObstacles):
         self._targets = None  # built on first use: points of the robot in random collision-free poses
 
     def _target_points(self) -> wp.array:
-        """Points on the robot's capsule axes (links that can move) in TARGET_POSES random collision-free poses:
-        where a throw is aimed."""
+        """Points on the robot's capsule axes in TARGET_POSES random collision-free poses: where a throw is aimed.
+        Only the links an evasive motion can move out of the way are aimed at (the iiwa's links 4-7, from the
+        elbow on): a ball aimed at the base or the shoulder, which no joint motion moves far, could not be evaded,
+        and the scene is there to make evasion necessary and possible (section 4.6, Table 4.7)."""
         if self._targets is None:
             q = self.scene.sample_poses(count=self.TARGET_POSES, seed=self.scene.seed + 1)
             p0, p1 = (x.numpy()[:, 0] for x in self.scene.capsule_positions(q, include_moving=False))
-            movable = np.array([not name.endswith(("link_0", "link_1")) for name in self.scene.capsules.names])
+            movable = np.array([name.endswith(EVADING_LINKS) for name in self.scene.capsules.names])
             rng = np.random.default_rng(self.scene.seed)
             idx = rng.choice(np.nonzero(movable)[0], size=self.TARGET_POSES)
             frac = rng.uniform(0, 1, self.TARGET_POSES)[:, None]
