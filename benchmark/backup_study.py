@@ -146,9 +146,11 @@ def collision_free_share(scene: str, agent: str, episodes: int = 1000, seed: int
     return free / episodes
 
 
-def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int = 64, progress=None) -> list[dict]:
-    rows = []
-    for scene in SCENES:
+def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int = 64, progress=None,
+              scenes=SCENES) -> list[dict]:
+    """The rows of `scenes` (evaluated afresh) and those of the other scenes stored in OUT/table_4_7.json."""
+    rows = [r for r in _read(out, "table_4_7.json") if r["scene"] not in scenes]
+    for scene in scenes:
         trained = f"ppo:{backup_policy(scene)}"
         row = {"scene": scene, "thesis": THESIS_4_7[scene]}
         for name, agent in (("random", "random"), ("trained", trained)):
@@ -162,9 +164,10 @@ def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int
 
 
 def table_4_8(out: Path, device: str = "cpu", seconds: float = 30.0, worlds: int = 32, horizons=HORIZONS,
-              progress=None) -> list[dict]:
-    rows = []
-    for scene in SCENES:
+              progress=None, scenes=SCENES) -> list[dict]:
+    """The rows of `scenes` (evaluated afresh) and those of the other scenes stored in OUT/table_4_8.json."""
+    rows = [r for r in _read(out, "table_4_8.json") if r["scene"] not in scenes]
+    for scene in scenes:
         for forecast in ("deterministic",) if scene == "space" else ("stochastic", "deterministic"):
             row = {"scene": scene, "forecast": forecast, "thesis": THESIS_4_8.get((scene, forecast))}
             for n in horizons:
@@ -177,7 +180,13 @@ def table_4_8(out: Path, device: str = "cpu", seconds: float = 30.0, worlds: int
     return rows
 
 
+def _read(out: Path, name: str) -> list[dict]:
+    path = out / name
+    return json.loads(path.read_text()) if path.is_file() else []
+
+
 def _write(out: Path, name: str, rows):
+    rows = sorted(rows, key=lambda r: (SCENES.index(r["scene"]), r.get("forecast", "")))
     out.mkdir(parents=True, exist_ok=True)
     (out / name).write_text(json.dumps(rows, indent=1, default=float) + "\n")
 
@@ -186,11 +195,13 @@ TABLES = ("4.7", "4.8")  # Table 4.9 comes with 4.8 (the same runs)
 
 
 def evaluate(table: str, out: Path, device: str = "cpu", worlds: int | None = None, seconds: float | None = None,
-             progress=None) -> list[dict]:
+             progress=None, scenes=SCENES) -> list[dict]:
     if table == "4.7":
-        return table_4_7(out, device=device, worlds=worlds or 64, seconds=seconds or 60.0, progress=progress)
+        return table_4_7(out, device=device, worlds=worlds or 64, seconds=seconds or 60.0, progress=progress,
+                         scenes=scenes)
     if table == "4.8":
-        return table_4_8(out, device=device, worlds=worlds or 32, seconds=seconds or 30.0, progress=progress)
+        return table_4_8(out, device=device, worlds=worlds or 32, seconds=seconds or 30.0, progress=progress,
+                         scenes=scenes)
     raise ValueError(f"backup study: no table {table!r}; tables: {', '.join(TABLES)}")
 
 
