@@ -27,8 +27,19 @@ SCENES = ("space", "ball", "human")
 THESIS_4_7 = {"space": (38, 91, 2.6, "> 40 000"), "ball": (48, 91, 3.3, "85.4"), "human": (51, 94, 3.4, "> 40 000")}
 # Table 4.8: time to collision (s) of a random agent behind the learned backup, per horizon N
 HORIZONS = (0, 1, 5, 20, 30)
-THESIS_4_8 = {  # (scene, forecast) -> per N; the thesis' figures where the text of Table 4.8 gives them
-    ("ball", "stochastic"): (3.6, 10.4, 64.1, 160.3, 116.3),
+THESIS_4_8 = {  # (scene, forecast) -> time to collision (s) per N, thesis Table 4.8 (">2000" where it says so)
+    ("space", "deterministic"): ("2.7", "6.8", "170.4", ">2000", ">2000"),
+    ("ball", "stochastic"): ("3.6", "10.4", "64.1", "160.3", "116.3"),
+    ("ball", "deterministic"): ("3.8", "10.9", "68.7", "164.7", "181.6"),
+    ("human", "stochastic"): ("3.7", "11.1", "62.9", "72.3", "64.5"),
+    ("human", "deterministic"): ("3.7", "11.3", "700.6", ">2000", ">2000"),
+}
+THESIS_4_9 = {  # the share of collisions without a moving obstacle (%), thesis Table 4.9
+    ("space", "deterministic"): (57, 32, 0, 0, 0),
+    ("ball", "stochastic"): (78, 43, 6, 4, 9),
+    ("ball", "deterministic"): (82, 43, 0, 0, 0),
+    ("human", "stochastic"): (76, 53, 13, 13, 11),
+    ("human", "deterministic"): (74, 67, 0, 0, 0),
 }
 
 
@@ -169,7 +180,8 @@ def table_4_8(out: Path, device: str = "cpu", seconds: float = 30.0, worlds: int
     rows = [r for r in _read(out, "table_4_8.json") if r["scene"] not in scenes]
     for scene in scenes:
         for forecast in ("deterministic",) if scene == "space" else ("stochastic", "deterministic"):
-            row = {"scene": scene, "forecast": forecast, "thesis": THESIS_4_8.get((scene, forecast))}
+            row = {"scene": scene, "forecast": forecast, "thesis": THESIS_4_8[(scene, forecast)],
+                   "thesis_4_9": THESIS_4_9[(scene, forecast)]}
             for n in horizons:
                 w = waiting_time(scene, "random", shield="learned_backup",
                                  shield_options={"horizon": n, "forecast": forecast}, worlds=worlds, seconds=seconds,
@@ -197,10 +209,10 @@ TABLES = ("4.7", "4.8")  # Table 4.9 comes with 4.8 (the same runs)
 def evaluate(table: str, out: Path, device: str = "cpu", worlds: int | None = None, seconds: float | None = None,
              progress=None, scenes=SCENES) -> list[dict]:
     if table == "4.7":
-        return table_4_7(out, device=device, worlds=worlds or 64, seconds=seconds or 60.0, progress=progress,
+        return table_4_7(out, device=device, worlds=worlds or 256, seconds=seconds or 200.0, progress=progress,
                          scenes=scenes)
     if table == "4.8":
-        return table_4_8(out, device=device, worlds=worlds or 32, seconds=seconds or 30.0, progress=progress,
+        return table_4_8(out, device=device, worlds=worlds or 64, seconds=seconds or 120.0, progress=progress,
                          scenes=scenes)
     raise ValueError(f"backup study: no table {table!r}; tables: {', '.join(TABLES)}")
 
@@ -226,8 +238,8 @@ def markdown(table: str, rows: list[dict]) -> str:
     lines = ["# Thesis Tables 4.8 and 4.9 beside shieldbench", "",
              "A random task agent behind the learned-backup shield (`shields.learned_backup`, horizon N, the "
              "committed backup policy of each scene), from starts where the backup policy is safe for 3 s; time "
-             "until a collision (total observed time over collisions) and, in brackets, the share of collisions "
-             "that involve no moving obstacle (Table 4.9). Thesis figures where given; regenerate with "
+             "until a collision (total observed time over collisions, thesis / ours) and, in brackets, the share of "
+             "collisions that involve no moving obstacle (Table 4.9, thesis / ours). Regenerate with "
              "`shieldbench thesis --table 4.8`.", "",
              "| scene, forecast | " + " | ".join(f"N = {n}" for n in HORIZONS) + " |",
              "| --- | " + " | ".join("---" for _ in HORIZONS) + " |"]
@@ -238,8 +250,7 @@ def markdown(table: str, rows: list[dict]) -> str:
             if w is None:
                 cells.append("-")
                 continue
-            share = f" ({100 * w['without_moving'] / w['collisions']:.0f} %)" if w["collisions"] else ""
-            thesis = f"{r['thesis'][i]} s / " if r.get("thesis") else ""
-            cells.append(f"{thesis}{w['text']}{share}")
+            share = f"{100 * w['without_moving'] / w['collisions']:.0f} %" if w["collisions"] else "-"
+            cells.append(f"{r['thesis'][i]} s / {w['text']} ({r['thesis_4_9'][i]} / {share})")
         lines.append(f"| {r['scene']}, {r['forecast']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

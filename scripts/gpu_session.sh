@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # What one lent-GPU session measures, in a few calls (see the README, "Measured figures"):
 #   bash scripts/gpu_session.sh OUT suite            # benchmark.perf.gpu_suite, every part
-#   bash scripts/gpu_session.sh OUT throughput       # training throughput: step phases, env steps/s with updates
+#   bash scripts/gpu_session.sh OUT throughput       # training throughput (step phases, env steps/s with
+#                                                    # updates) and the learned backup's cost (Table 4.10)
 #   bash scripts/gpu_session.sh OUT train MINUTES    # the official one_iiwa agent (4096 worlds)
 #   bash scripts/gpu_session.sh OUT resume MINUTES   # go on from its last checkpoint
 # after .gpu/pN/install.sh (warp, newton, mujoco, rsl-rl into /tmp/site) and with the CUDA kernels compiled ahead
@@ -20,15 +21,15 @@ nvidia-smi -L > "$OUT/gpu.txt" 2>&1
 RUN=runs/one_iiwa-single-braking-s0
 if [ "$MODE" = throughput ]; then
   # training throughput: where a step's time goes (benchmark.perf.env_phases), then env steps/s with updates
-  for w in 4096 16384; do
+  for w in 4096; do
     for v in "host" "device" "device --sampled"; do
       python -m benchmark.perf.env_phases --kernel-cache .gpu_cache/kernels --worlds $w --bookkeeping $v \
         --out "$OUT/phases-$w-${v// /}.json" 2>&1 | tee -a "$OUT/phases.log" | tail -n 12
     done
   done
-  python -m benchmark.perf.gpu_suite --kernel-cache .gpu_cache/kernels --parts train --out "$OUT" \
+  python -m benchmark.perf.gpu_suite --kernel-cache .gpu_cache/kernels --parts train,learned_backup --out "$OUT" \
     > "$OUT/gpu_train.log" 2>&1
-  tail -n 20 "$OUT/gpu_train.log"
+  tail -n 30 "$OUT/gpu_train.log"
   exit 0
 fi
 if [ "$MODE" = suite ]; then

@@ -153,9 +153,13 @@ def _train(device, worlds, min_seconds, report):
 
 def _learned_backup(device, worlds, min_seconds, report):
     """The learned-backup shield (Table 4.10): computation time over trajectory time per world, N = 0 and 20."""
+    from benchmark.agents.backup import default_policy
     from benchmark.perf import learned_backup
 
     for scene in ("space", "ball", "human"):
+        if not default_policy(scene).is_file():
+            print(f"learned backup {scene}: no committed backup policy ({default_policy(scene)}), skipped", flush=True)
+            continue
         rows = learned_backup.run(scene, (0, 20), worlds, device, min_seconds=min_seconds)
         report[f"learned_backup_{scene}"] = [r.__dict__ for r in rows]
         for r in rows:
