@@ -137,3 +137,25 @@ def test_a_deterministic_human_forecast_is_where_the_trained_human_goes():
         np.testing.assert_allclose(end_of_step[~ended], env.scene.moving.q.numpy()[~ended], atol=1e-5)
     assert env.human.policy == "trained"
     assert not np.allclose(sure.human_q.numpy(), guess.human_q.numpy())  # other targets, another future
+
+
+def test_the_backup_study_counts_collisions_over_the_observed_time():
+    from pathlib import Path
+
+    from benchmark import backup_study
+
+    policy = Path(__file__).resolve().parents[1] / "results" / "policies" / "space-backup-s0" / "policy.pt"
+    # without a shield a random agent collides early: nearly every kept world ends with one
+    w = backup_study.waiting_time("space", "random", shield="kinematic", worlds=16, seconds=20.0, safe_for=1.0,
+                                  backup=policy)
+    assert 0 < w.worlds <= 16 and 0 < w.collisions <= w.worlds
+    assert w.seconds <= w.worlds * 20.0 + 1e-6 and w.time_to_collision == pytest.approx(w.seconds / w.collisions)
+    # the committed backup policy behind nothing but the mapping collides far less often than the random agent
+    b = backup_study.waiting_time("space", f"ppo:{policy}", task="backup", worlds=16, seconds=20.0, safe_for=1.0,
+                                  backup=policy)
+    assert b.collisions < w.collisions
+    text = backup_study.markdown("4.8", [{"scene": "space", "forecast": "deterministic",
+                                          "thesis": backup_study.THESIS_4_8[("space", "deterministic")],
+                                          "thesis_4_9": backup_study.THESIS_4_9[("space", "deterministic")],
+                                          "N=0": dict(vars(w), text=w.text())}])
+    assert "space, deterministic" in text and f"{w.time_to_collision:.1f} s" in text
