@@ -33,7 +33,7 @@ class LearnedBackupConfig(ShieldConfig):
     policy: str = ""  # the backup policy's file (`python -m benchmark.training --task backup`); "" : the scene's
     horizon: int = 20  # N: backup steps simulated after the candidate step (Tables 4.8-4.10)
     samples: int = 3  # checked poses per step (t = dt k / samples, k = 1..samples)
-    safety_distance: float = 0.0  # m
+    safety_distance: float = 0.01  # m, as the braking shield's: it also covers the gaps between checked samples
     forecast: str = "deterministic"  # the obstacles' true future, or one sampled future ("stochastic")
 
     def __post_init__(self):
