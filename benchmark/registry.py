@@ -30,7 +30,8 @@ class ShieldEntry:
         if self.cls is LearnedBackupShield:  # its backup policy comes from this layer (benchmark.agents.backup)
             from benchmark.agents.backup import BackupPolicy
 
-            return self.cls(scene, dt=dt, config=config, backup=BackupPolicy(config.policy, scene))
+            backup = BackupPolicy(config.policy, scene, inference=config.inference)
+            return self.cls(scene, dt=dt, config=config, backup=backup)
         return self.cls(scene, dt=dt, config=config)
 
 

@@ -35,6 +35,7 @@ class LearnedBackupConfig(ShieldConfig):
     samples: int = 3  # checked poses per step (t = dt k / samples, k = 1..samples)
     safety_distance: float = 0.01  # m, as the braking shield's: it also covers the gaps between checked samples
     forecast: str = "deterministic"  # the obstacles' true future, or one sampled future ("stochastic")
+    inference: str = "torch"  # the backup policy's network: its TorchScript module, or in Warp kernels ("warp")
 
     def __post_init__(self):
         if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 0:
@@ -47,6 +48,8 @@ class LearnedBackupConfig(ShieldConfig):
             raise ValueError(f"safety_distance must be a distance >= 0 m, got {self.safety_distance!r}")
         if self.forecast not in FORECASTS:
             raise ValueError(f"unknown forecast {self.forecast!r}; valid: {', '.join(FORECASTS)}")
+        if self.inference not in ("torch", "warp"):
+            raise ValueError(f"unknown inference {self.inference!r}; valid: torch, warp")
 
 
 @wp.kernel

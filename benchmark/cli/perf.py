@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from benchmark.cli.common import check_scene, console, parse_dtype, parse_ints
+from benchmark.cli.common import check_scene, console, fail, parse_dtype, parse_ints
 
 perf_app = typer.Typer(add_completion=False, help="Throughput of the shields' kernels.")
 
@@ -152,26 +152,36 @@ def perf_learned_backup(
     scenes: str = typer.Option("space,ball,human", help="comma-separated scenes with moving obstacles"),
     horizons: str = typer.Option("0,5,20", help="comma-separated horizons N (backup steps after the candidate)"),
     worlds: str = typer.Option("1", help="comma-separated world counts"),
+    inference: str = typer.Option("torch", help="comma-separated backup-policy inferences: torch (the TorchScript "
+                                                "module), warp (its network in Warp kernels)"),
+    repeats: int = typer.Option(1, help="measurements per row, the inferences in turn (median and range)"),
     device: str = typer.Option("cpu", help="Warp and torch device"),
     seconds: float = typer.Option(1.0, help="minimum timed seconds per measurement"),
     out: Path = typer.Option(None, help="also write the figures to this JSON file"),
 ):
     """The learned-backup shield's computation time over trajectory time per world (thesis Table 4.10)."""
     from benchmark import machine
+    from benchmark.agents.backup import INFERENCE
     from benchmark.perf import learned_backup as perf
 
+    inferences = [x.strip() for x in inference.split(",") if x.strip()]
+    if not inferences or any(x not in INFERENCE for x in inferences):
+        fail(f"--inference: expected comma-separated {', '.join(INFERENCE)}, got {inference!r}")
+    if repeats < 1:
+        fail(f"--repeats: expected a positive integer, got {repeats}")
     rows = []
     for scene in scenes.split(","):
         check_scene(scene)
-        rows += perf.run(scene, parse_ints(horizons), parse_ints(worlds), device, seconds)
+        rows += perf.run(scene, parse_ints(horizons), parse_ints(worlds), device, seconds,
+                         inference=tuple(dict.fromkeys(inferences)), repeats=repeats)
     where = machine.describe(device)
     table = Table(title=f"Learned-backup shield, random task agent: computation time / trajectory time per world\n"
                         f"{where}")
-    for col in ("scene", "N", "worlds", "ms per decision", "real-time ratio per world"):
+    for col in ("scene", "N", "worlds", "inference", "ms per decision", "range (ms)", "real-time ratio per world"):
         table.add_column(col, justify="right")
     for r in rows:
-        table.add_row(r.scene, str(r.horizon), str(r.worlds), f"{r.seconds_per_decision * 1e3:.2f}",
-                      f"{100 * r.real_time_ratio:.3g} %")
+        table.add_row(r.scene, str(r.horizon), str(r.worlds), r.inference, f"{r.seconds_per_decision * 1e3:.2f}",
+                      f"{r.seconds_min * 1e3:.2f}-{r.seconds_max * 1e3:.2f}", f"{100 * r.real_time_ratio:.3g} %")
     console.print(table)
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
