@@ -80,14 +80,13 @@ def test_deterministic_forecasts_are_the_realised_motion(scene):
     sure = make_forecast(env, steps, n, True)
     guess = make_forecast(env, steps, n, False)
     ended = np.zeros(env.num_worlds, bool)
-    times = env.dt * (np.arange(1, n + 1) / n - 1.0)  # the step just simulated, from its end
     differs = 0.0
     for i in range(steps):
         np.testing.assert_allclose(sure.observations.numpy()[i][~ended], env.scene.moving.observation().numpy()[~ended],
                                    atol=1e-6)
-        _, _, term, trunc, _ = env.step(np.zeros((env.num_worlds, env.num_actions), np.float32))
+        _, _, term, trunc, info = env.step(np.zeros((env.num_worlds, env.num_actions), np.float32))
         ended |= term.numpy() == 1  # a collision resets that world's obstacles
-        real = [x.numpy() for x in env.scene.moving.rigid_capsules_at(times)]
+        real = [x.numpy() for x in info["judged_moving"]]  # what the judge checked in this step
         for part, forecast in zip(real, sure.capsules):
             np.testing.assert_allclose(forecast.numpy()[:, i * n:(i + 1) * n][~ended], part[~ended], atol=1e-5)
         differs = max(differs, np.abs(guess.capsules[0].numpy()[:, i * n:(i + 1) * n] - real[0])[~ended].max())

@@ -158,8 +158,8 @@ class BatchedEnv:
         """One decision step of every world. Returns (obs, reward, terminated, truncated, info) as Warp arrays
         (W, ...) and info with `episodes`, the `Episodes` finished in this step (their worlds are reset,
         and obs is already the new episode's first observation), `adjusted`, `qdd_next`, and what the judge
-        checked: `judged_q` (W, n, J) and `distances` (scenes.Distances at those poses: per category the minimum and
-        its pair)."""
+        checked: `judged_q` (W, n, J), `distances` (scenes.Distances at those poses: per category the minimum and
+        its pair) and `judged_moving` (the rigid moving obstacles' capsules at those times, or None)."""
         start = time.perf_counter()
         decision = self._shield(action)
         sim = self._simulate(decision)
@@ -170,7 +170,7 @@ class BatchedEnv:
                             self._tips_now if self.task == "reach" else None)
             return self._get_observations(), reward, terminated, truncated, {
                 "episodes": self._no_episodes, "adjusted": decision.adjusted, "qdd_next": decision.qdd_next,
-                "judged_q": sim["judged_q"], "distances": distances}
+                "judged_q": sim["judged_q"], "judged_moving": sim["moving"], "distances": distances}
         # bookkeeping on the host: new targets, finished episodes, resets
         reward_np, term, trunc = reward.numpy().copy(), terminated.numpy().copy(), truncated.numpy().copy()
         self.state.reward_sum += reward_np
@@ -185,7 +185,7 @@ class BatchedEnv:
         obs = self._get_observations()
         return obs, reward, terminated, truncated, {"episodes": episodes, "adjusted": decision.adjusted,
                                                     "qdd_next": decision.qdd_next, "judged_q": sim["judged_q"],
-                                                    "distances": distances}
+                                                    "judged_moving": sim["moving"], "distances": distances}
 
     # ------------------------------------------------------------------------------------------------------
     def _shield(self, action) -> ShieldResult:
@@ -232,12 +232,14 @@ class BatchedEnv:
             torque = applied = wp.zeros((W, 0, self.num_actions), dtype=wp.float32, device=self.device)
         s.q, s.qd, s.qdd = self.kinematic.step(s.q, s.qd, s.qdd, decision.qdd_next)
         human_q = None
+        moving = self._judged_obstacles(n)  # before they move: where they are during this step
         if scene.moving is not None:
             if scene.moving.autonomous:
                 scene.moving.step(self.dt)
             else:
                 human_q = self.human.step(self.dt, action=self.human_action, samples=n)
-        return {"judged_q": judged, "human_q": human_q, "torque": torque, "applied": applied, "samples": n}
+        return {"judged_q": judged, "human_q": human_q, "moving": moving, "torque": torque, "applied": applied,
+                "samples": n}
 
     def _track_deviation(self, actual_q: wp.array, set_q: wp.array):
         """Dynamic fidelity: the episode's largest capsule displacement of the actual robot from its setpoints, at
@@ -249,18 +251,19 @@ class BatchedEnv:
                   outputs=[self.state.tracking_deviation], device=self.device)
 
     def _judged_obstacles(self, samples: int) -> tuple | None:
-        """The rigid moving obstacles at the judge's sample times of the step just simulated (their clock is
-        already at the step's end)."""
+        """The rigid moving obstacles at the judge's sample times of the step about to be simulated, from their
+        clock at its start: the ball in the air during the step (evaluated after the step, a ball thrown at its
+        end would be extrapolated backwards instead), as a forecast of the step sees them."""
         if self.scene.moving is None or not self.scene.moving.num_rigid:
             return None
-        times = self.dt * (np.arange(1, samples + 1) / samples - 1.0)
+        times = self.dt * (np.arange(1, samples + 1) / samples)
         return self.scene.moving.rigid_capsules_at(times)
 
     def _get_dones(self, sim: dict, decision: ShieldResult):
         """Judge the step at its samples (collisions, closest distance per category, torques, limits), update the
         episode counters; terminated on a collision (reach task), truncated at the episode's end."""
         s, W = self.state, self.num_worlds
-        moving = self._judged_obstacles(sim["samples"])
+        moving = sim["moving"]
         distances = self.scene.distances(sim["judged_q"], human_q=sim["human_q"], moving=moving)
         dist = distances.distance
         terminated = wp.empty(W, dtype=wp.int32, device=self.device)
