@@ -129,3 +129,18 @@ def test_training_with_device_books_logs_episode_means(tmp_path):
     result = train(cfg, tmp_path / "run")
     assert result.last["episodes_ended"] == 16 * 3  # 16 steps of episodes of 5 steps
     assert {"targets_per_second", "collision", "adjustment_rate", "reward", "reward/progress"} <= set(result.last)
+
+
+def test_a_run_of_host_bookkeeping_resumes_with_device_bookkeeping(tmp_path):
+    def cfg(bookkeeping, iterations):
+        return TrainConfig(env=EnvConfig(scene="one_iiwa", shield="kinematic", num_worlds=16, seed=5,
+                                         episode_seconds=0.5, bookkeeping=bookkeeping),
+                           steps_per_iteration=8, iterations=iterations, save_every=1)
+
+    train(cfg("host", 1), tmp_path / "run")
+    result = train(cfg("device", 2), tmp_path / "run", resume=True)  # only where the bookkeeping runs changed
+    assert result.iterations == 2 and "targets_per_second" in result.last
+    with pytest.raises(ValueError, match="another env"):
+        train(TrainConfig(env=EnvConfig(scene="one_iiwa", shield="kinematic", num_worlds=16, seed=5,
+                                        episode_seconds=0.6), steps_per_iteration=8, iterations=3),
+              tmp_path / "run", resume=True)

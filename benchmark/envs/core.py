@@ -498,15 +498,15 @@ class BatchedEnv:
         for field in dataclasses.fields(self.state):
             value = getattr(self.state, field.name)
             arrays[field.name] = value.numpy().copy() if isinstance(value, wp.array) else np.array(value, copy=True)
-        return {"state": arrays, "rng": self.rng.bit_generator.state, "config_hash": self.config.hash(),
+        return {"state": arrays, "rng": self.rng.bit_generator.state, "config_hash": self._snapshot_hash(),
                 "num_worlds": self.num_worlds, "books": None if self.books is None else self.books.snapshot()}
 
     def restore(self, snapshot: dict) -> wp.array:
         """Put the state of `snapshot` (from `snapshot()` of an environment of the same config) back; returns the
         observation."""
-        if snapshot.get("config_hash") != self.config.hash() or snapshot.get("num_worlds") != self.num_worlds:
+        if snapshot.get("config_hash") != self._snapshot_hash() or snapshot.get("num_worlds") != self.num_worlds:
             raise ValueError("snapshot: taken from an environment of another configuration (config hash "
-                             f"{snapshot.get('config_hash')}, this one {self.config.hash()})")
+                             f"{snapshot.get('config_hash')}, this one {self._snapshot_hash()})")
         self.snapshot()  # the same check of what can be restored
         for name, value in snapshot["state"].items():
             current = getattr(self.state, name)
@@ -522,6 +522,11 @@ class BatchedEnv:
                 self.books.next_arm.assign(self.state.next_arm.astype(np.int32))
         self.scene.reset_robots(self.state.q)
         return self._get_observations()
+
+    def _snapshot_hash(self) -> str:
+        """The config hash a snapshot fits: where the bookkeeping runs does not matter (a run of host bookkeeping
+        may go on with device bookkeeping, which starts fresh books)."""
+        return self.config.replace(bookkeeping="host").hash()
 
     @property
     def finished(self) -> list[Episode]:

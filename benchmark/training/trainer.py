@@ -214,8 +214,12 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
 
 
 def _comparable(d: dict) -> dict:
-    """A TrainConfig's dict without what a resume may change: where the environment's bookkeeping runs."""
-    return d | {"env": {k: v for k, v in d["env"].items() if k != "bookkeeping"}}
+    """A TrainConfig's dict without what a resume may change: where the environment's bookkeeping runs, and the
+    human's policy in scenes without a human (runs begun before its default changed)."""
+    from scenes.catalog import scene_spec
+
+    ignored = {"bookkeeping"} | ({"human_policy"} if scene_spec(d["env"]["scene"]).moving != "human" else set())
+    return d | {"env": {k: v for k, v in d["env"].items() if k not in ignored}}
 
 
 def runner_class():
