@@ -158,3 +158,20 @@ def test_the_backup_study_counts_collisions_over_the_observed_time():
                                           "thesis_4_9": backup_study.THESIS_4_9[("space", "deterministic")],
                                           "N=0": dict(vars(w), text=w.text())}])
     assert "space, deterministic" in text and f"{w.time_to_collision:.1f} s" in text
+
+
+def test_the_backup_policy_file_is_part_of_a_result_identity(backup_file, tmp_path):
+    import shutil
+
+    other = tmp_path / "other.pt"
+    shutil.copy(backup_file, other)
+
+    def config(path):
+        return EnvConfig(scene="ball", shield="learned_backup",
+                         shield_config=registry.shield_config("learned_backup", policy=str(path)))
+
+    identity = config(backup_file).identity()["shield_config"]
+    assert identity["policy_sha1"] and config(other).identity()["shield_config"]["policy_sha1"] == \
+        identity["policy_sha1"]
+    other.write_bytes(other.read_bytes() + b"\0")  # another file: another identity
+    assert config(other).identity()["shield_config"]["policy_sha1"] != identity["policy_sha1"]
