@@ -172,7 +172,7 @@ def perf_learned_backup(
     rows = []
     for scene in scenes.split(","):
         check_scene(scene)
-        rows += perf.run(scene, parse_ints(horizons), parse_ints(worlds), device, seconds,
+        rows += perf.run(scene, _horizons(horizons), parse_ints(worlds), device, seconds,
                          inference=tuple(dict.fromkeys(inferences)), repeats=repeats)
     where = machine.describe(device)
     table = Table(title=f"Learned-backup shield, random task agent: computation time / trajectory time per world\n"
@@ -186,3 +186,14 @@ def perf_learned_backup(
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({"machine": where, "rows": [r.__dict__ for r in rows]}, indent=2) + "\n")
+
+
+def _horizons(text: str) -> list[int]:
+    """Comma-separated horizons N >= 0 (N = 0: only the candidate step is checked)."""
+    try:
+        values = [int(x) for x in text.split(",")]
+    except ValueError:
+        values = [-1]
+    if any(v < 0 for v in values):
+        raise typer.BadParameter(f"expected integers >= 0, got {text!r}", param_hint="--horizons")
+    return values
