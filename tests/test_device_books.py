@@ -119,6 +119,8 @@ def test_moving_scenes_and_goal_poses_are_refused():
         make_env("ball", num_worlds=2, bookkeeping="device")
     with pytest.raises(ValueError, match="host bookkeeping only"):
         _env(worlds=2).goal_q
+    with pytest.raises(ValueError, match="keeps no episode records"):
+        _env(worlds=2).finished
     with pytest.raises(ValueError, match="unknown bookkeeping"):
         EnvConfig(scene="one_iiwa", bookkeeping="gpu")
 

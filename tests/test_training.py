@@ -101,7 +101,9 @@ def test_every_committed_policy_loads_and_runs(path):
         assert key in meta, key
     env_fields = dict(meta["env"])
     env_fields.pop("shield_config")
-    env = make_env(EnvConfig(**(env_fields | {"num_worlds": 2, "device": "cpu", "episode_seconds": 0.5})))
+    # evaluated as every evaluation is: host bookkeeping (a training's device books keep no episode records)
+    env = make_env(EnvConfig(**(env_fields | {"num_worlds": 2, "device": "cpu", "episode_seconds": 0.5,
+                                              "bookkeeping": "host"})))
     policy = make_policy(f"ppo:{path}", env)
     obs = env.observe()
     while len(env.finished) < 2:

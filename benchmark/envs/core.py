@@ -531,6 +531,9 @@ class BatchedEnv:
     @property
     def finished(self) -> list[Episode]:
         """Every episode finished since the environment was made, in order."""
+        if self.books is not None:  # an empty list here would look like "no episode has ended yet"
+            raise ValueError("finished: the device bookkeeping keeps no episode records, only their sums "
+                             "(env.books.pop_means()); evaluate with bookkeeping='host'")
         return [e for batch in self._finished for e in batch]
 
 
