@@ -54,6 +54,27 @@ def _place_target(w: int, k: int, b: int, chosen: int, mode: int, bank_tips: wp.
     nearest[w, k] = at
 
 
+@wp.func
+def _new_target(w: int, k: int, mode: int, rng: wp.uint32, next_arm: wp.array(dtype=wp.int32),
+                bank_tips: wp.array2d(dtype=wp.vec3), tips_now: wp.array2d(dtype=wp.vec3),
+                target: wp.array2d(dtype=wp.vec3), target_arm: wp.array2d(dtype=wp.int32),
+                d_prev: wp.array2d(dtype=wp.float32), d_init: wp.array2d(dtype=wp.float32),
+                nearest: wp.array2d(dtype=wp.vec3)) -> wp.uint32:
+    """Target k of world w from a random bank pose: the arm of the target mode (simultaneous: arm k;
+    alternating: the next in turn; single: a random one). Returns the random state, advanced."""
+    n_arms = tips_now.shape[1]
+    chosen = k
+    state = rng
+    if mode == 1:
+        chosen = next_arm[w] % n_arms
+        next_arm[w] = next_arm[w] + 1
+    elif mode == 0:
+        chosen = int(wp.randu(state) % wp.uint32(n_arms))
+    b = int(wp.randu(state) % wp.uint32(bank_tips.shape[0]))
+    _place_target(w, k, b, chosen, mode, bank_tips, tips_now, target, target_arm, d_prev, d_init, nearest)
+    return state
+
+
 @wp.kernel
 def books_kernel(seed: int, mode: int, num_targets: int, dt: float, reward: wp.array(dtype=wp.float32),
                  terminated: wp.array(dtype=wp.int32), truncated: wp.array(dtype=wp.int32),
@@ -78,15 +99,8 @@ def books_kernel(seed: int, mode: int, num_targets: int, dt: float, reward: wp.a
         for k in range(num_targets):
             if reached[w, k] != 0:
                 reached_count[w, reached_by[w, k]] = reached_count[w, reached_by[w, k]] + 1
-                chosen = k
-                if mode == 1:
-                    chosen = next_arm[w] % n_arms
-                    next_arm[w] = next_arm[w] + 1
-                elif mode == 0:
-                    chosen = int(wp.randu(rng) % wp.uint32(n_arms))
-                b = int(wp.randu(rng) % wp.uint32(n_bank))
-                _place_target(w, k, b, chosen, mode, bank_tips, tips_now, target, target_arm, d_prev, d_init,
-                              nearest)
+                rng = _new_target(w, k, mode, rng, next_arm, bank_tips, tips_now, target, target_arm, d_prev, d_init,
+                            nearest)
     reset[w] = 0
     if terminated[w] == 0 and truncated[w] == 0:
         return
@@ -117,14 +131,8 @@ def books_kernel(seed: int, mode: int, num_targets: int, dt: float, reward: wp.a
         tips_now[w, t] = bank_tips[s, t]
     next_arm[w] = 0
     for k in range(num_targets):
-        chosen = k
-        if mode == 1:
-            chosen = next_arm[w] % n_arms
-            next_arm[w] = next_arm[w] + 1
-        elif mode == 0:
-            chosen = int(wp.randu(rng) % wp.uint32(n_arms))
-        b = int(wp.randu(rng) % wp.uint32(n_bank))
-        _place_target(w, k, b, chosen, mode, bank_tips, tips_now, target, target_arm, d_prev, d_init, nearest)
+        rng = _new_target(w, k, mode, rng, next_arm, bank_tips, tips_now, target, target_arm, d_prev, d_init,
+                          nearest)
 
 
 class DeviceBooks:
