@@ -17,22 +17,27 @@ from shields.learned_backup import LearnedBackupConfig, LearnedBackupShield
 
 @dataclasses.dataclass(frozen=True)
 class ShieldEntry:
-    """A shield class and its default config; `build(scene, dt, config)` makes one."""
+    """A shield class and its default config; `build(scene, dt, config)` makes one. `parts(scene, config)`, if
+    given, makes what the shield needs from this layer (e.g. a policy), passed as keyword arguments."""
 
     cls: type
     default_config: ShieldConfig
+    parts: object = None
 
     def build(self, scene, dt: float, config: ShieldConfig | None = None):
         config = self.default_config if config is None else config
         if type(config) is not type(self.default_config):
             raise ValueError(f"{self.cls.__name__} takes a {type(self.default_config).__name__}, got "
                              f"{type(config).__name__}")
-        if self.cls is LearnedBackupShield:  # its backup policy comes from this layer (benchmark.agents.backup)
-            from benchmark.agents.backup import BackupPolicy
+        extra = self.parts(scene, config) if self.parts is not None else {}
+        return self.cls(scene, dt=dt, config=config, **extra)
 
-            backup = BackupPolicy(config.policy, scene, inference=config.inference)
-            return self.cls(scene, dt=dt, config=config, backup=backup)
-        return self.cls(scene, dt=dt, config=config)
+
+def _backup_policy(scene, config) -> dict:
+    """The learned backup's policy (benchmark.agents.backup): a layer the shield does not import."""
+    from benchmark.agents.backup import BackupPolicy
+
+    return {"backup": BackupPolicy(config.policy, scene, inference=config.inference)}
 
 
 SHIELDS: dict[str, ShieldEntry] = {
@@ -40,7 +45,7 @@ SHIELDS: dict[str, ShieldEntry] = {
     "kinematic": ShieldEntry(KinematicOnly, ShieldConfig()),
     "qp": ShieldEntry(QPSafetyLayer, QPConfig()),
     "braking": ShieldEntry(BrakingShield, BrakingConfig()),
-    "learned_backup": ShieldEntry(LearnedBackupShield, LearnedBackupConfig()),
+    "learned_backup": ShieldEntry(LearnedBackupShield, LearnedBackupConfig(), parts=_backup_policy),
     "penalty_soft": ShieldEntry(SoftPenalty, ShieldConfig()),
     "penalty_hard": ShieldEntry(HardPenalty, ShieldConfig()),
 }

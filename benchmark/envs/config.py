@@ -138,5 +138,10 @@ class EnvConfig:
             d["shield_config"]["policy_sha1"] = file_digest(path) if path.is_file() else None
         return d
 
+    def resume_identity(self) -> dict:
+        """What a resumed training must keep: the identity and the seed, but not where the bookkeeping runs (a run
+        of host bookkeeping may go on with device bookkeeping, which starts fresh books)."""
+        return self.replace(bookkeeping="host").identity() | {"seed": self.seed}
+
     def hash(self) -> str:
         return hashlib.sha1(json.dumps(self.identity(), sort_keys=True).encode()).hexdigest()[:12]

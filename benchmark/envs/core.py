@@ -524,8 +524,7 @@ class BatchedEnv:
         return self._get_observations()
 
     def _snapshot_hash(self) -> str:
-        """The config hash a snapshot fits: where the bookkeeping runs does not matter (a run of host bookkeeping
-        may go on with device bookkeeping, which starts fresh books)."""
+        """The config hash a snapshot fits (EnvConfig.resume_identity, the seed left out as in every hash)."""
         return self.config.replace(bookkeeping="host").hash()
 
     @property

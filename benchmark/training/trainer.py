@@ -103,7 +103,7 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
         saved = json.loads(config_path.read_text())
         saved_cfg = TrainConfig.from_dict(saved["config"])
         if cfg is not None:
-            mine, theirs = _comparable(cfg.to_dict()), _comparable(saved_cfg.to_dict())
+            mine, theirs = _comparable(cfg), _comparable(saved_cfg)
             changed = sorted(k for k in mine if k != "iterations" and mine[k] != theirs[k])
             if changed:
                 raise ValueError(f"--resume: {run_dir} was trained with another {', '.join(changed)}; resume it "
@@ -213,13 +213,11 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
                        env_steps=done * cfg.env_steps_per_iteration, wall_clock_s=last["wall_clock_s"], last=last)
 
 
-def _comparable(d: dict) -> dict:
-    """A TrainConfig's dict without what a resume may change: where the environment's bookkeeping runs, and the
-    human's policy in scenes without a human (runs begun before its default changed)."""
-    from scenes.catalog import scene_spec
-
-    ignored = {"bookkeeping"} | ({"human_policy"} if scene_spec(d["env"]["scene"]).moving != "human" else set())
-    return d | {"env": {k: v for k, v in d["env"].items() if k not in ignored}}
+def _comparable(cfg: TrainConfig) -> dict:
+    """A TrainConfig as a resume compares it: its environment by `EnvConfig.resume_identity` (the same rules as a
+    result's identity, so what changes no result, like the human's policy in a scene without one, or where the
+    bookkeeping runs, may differ)."""
+    return cfg.to_dict() | {"env": cfg.env.resume_identity()}
 
 
 def runner_class():
