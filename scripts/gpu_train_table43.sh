@@ -15,20 +15,27 @@ export OMP_NUM_THREADS=2 MKL_NUM_THREADS=2
 mkdir -p "$OUT" runs/gpu
 [ -d .gpu/armar/armar ] && cp -r .gpu/armar/armar /tmp/site/
 nvidia-smi -L > "$OUT/gpu.txt" 2>&1
-# all 8 rows, or those named in $CONFIGS (e.g. CONFIGS="armar6:single two_iiwas:alternating")
+# all 8 rows, or those named in $CONFIGS (e.g. CONFIGS="armar6:single two_iiwas:alternating"); a config may name
+# the shield and the fidelity too, scene:targets:shield:fidelity (Table 4.4: armar6:simultaneous:kinematic:dynamic
+# trains without collision avoidance on the actual robot; the run is then <scene>-<targets>-<shield>-dynamic-s0)
 CONFIGS=${CONFIGS:-"one_iiwa:single two_iiwas:alternating two_iiwas:simultaneous three_iiwas:alternating
 three_iiwas:simultaneous armar6:single armar6:alternating armar6:simultaneous"}
+name() {  # the run's name of config $1
+  IFS=: read -r scene targets shield fidelity <<< "$1"
+  echo "$scene-$targets-${shield:-braking}${fidelity:+-$fidelity}"
+}
 for c in $CONFIGS; do
-  scene=${c%%:*}; targets=${c##*:}; run=runs/gpu/$scene-$targets-braking-s0
-  python -m benchmark.training --scene "$scene" --targets "$targets" --shield braking --worlds 4096 \
-    --device cuda --seed 0 --minutes "$MINUTES" --kernel-cache .gpu_cache/kernels --out "$run" $FLAG \
-    > "$OUT/$scene-$targets.log" 2>&1 &
+  IFS=: read -r scene targets shield fidelity <<< "$c"
+  run=runs/gpu/$(name "$c")-s0
+  resume=$FLAG; [ -f "$run/config.json" ] || resume=""  # a config not trained before starts fresh
+  python -m benchmark.training --scene "$scene" --targets "$targets" --shield "${shield:-braking}" \
+    --fidelity "${fidelity:-kinematic}" --worlds 4096 --device cuda --seed 0 --minutes "$MINUTES" \
+    --kernel-cache .gpu_cache/kernels --out "$run" $resume > "$OUT/$(name "$c").log" 2>&1 &
 done
 wait
 nvidia-smi --query-gpu=name,memory.used --format=csv >> "$OUT/gpu.txt" 2>&1
 for c in $CONFIGS; do
-  scene=${c%%:*}; targets=${c##*:}
-  echo "== $scene $targets"; tail -n 3 "$OUT/$scene-$targets.log"
+  echo "== $c"; tail -n 3 "$OUT/$(name "$c").log"
 done
 mkdir -p "$OUT/runs" && cp -r runs/gpu "$OUT/runs/"
 du -sh "$OUT"

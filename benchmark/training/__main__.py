@@ -19,6 +19,8 @@ def main(argv=None):
     p.add_argument("--device", default="cuda")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fidelity", default="kinematic")
+    p.add_argument("--reward-on", default="actual", choices=("actual", "setpoints"),
+                   help="the tips the reach reward measures (Table 4.4 trains with both under dynamic fidelity)")
     p.add_argument("--judge-samples", type=int, default=24,
                    help="poses the training environment's judge checks per step (evaluations use 24 or more)")
     p.add_argument("--dt", type=float, default=0.1, help="s between decisions (Table 3.1: 1/240 and 1/20)")
@@ -42,7 +44,8 @@ def main(argv=None):
 
     cfg = TrainConfig(env=EnvConfig(scene=args.scene, task=args.task, targets=args.targets, shield=args.shield,
                                     num_worlds=args.worlds, device=args.device, seed=args.seed,
-                                    fidelity=args.fidelity, judge_samples=args.judge_samples, dt=args.dt,
+                                    fidelity=args.fidelity, reward_on=args.reward_on,
+                                    judge_samples=args.judge_samples, dt=args.dt,
                                     episode_seconds=args.episode_seconds,
                                     bookkeeping=training_bookkeeping(args.scene, args.bookkeeping, args.task)),
                       iterations=args.iterations)
