@@ -1,17 +1,41 @@
 """The QP safety layer (Pham et al. 2018; thesis section 2.2.2.2, eqs. 2.20, 2.21), batched over worlds.
 
-Per world and decision: the smallest change of the desired next acceleration (the kinematic mapping of the
-action) subject to
+Per world and decision: the smallest change of the desired next acceleration a1_des (the kinematic mapping of the
+action, chapter 3) subject to
 - the kinematic bounds lo <= a1 <= hi (so the kinematic limits still hold), and
-- a velocity damper on every checked pair closer than `influence_distance`: the distance may shrink at most at
-  xi (d - d_s) / (d_i - d_s), linearised through the link Jacobians at the pair's closest points:
-      n^T (J_a - J_b) qd_next >= -xi (d - d_s) / (d_i - d_s),  qd_next = qd + (qdd + a1) dt / 2.
+- a velocity damper on every checked self and static pair closer than `influence_distance` d_i: the distance may
+  shrink at most at xi (d - d_s) / (d_i - d_s), linearised through the link Jacobians at the pair's closest points
+  (eq. 2.21):
+      n^T (J_a - J_b) qd_next >= -xi (d - d_s) / (d_i - d_s),  qd_next = qd + (qdd + a1) dt / 2,
+- with `moving` (thesis section 5.5, Table 5.3: "the QP-based method of Pham et al."), the same damper between each
+  robot's end effector and every moving obstacle, both approximated by spheres (a sphere around each capsule of the
+  robot's last link, around each rigid obstacle capsule and around each capsule of the human, centred at the
+  capsule's centre with radius half its length plus its radius, so it covers the capsule), with the obstacle's
+  velocity v_o in the distance's rate:
+      n^T (J_e qd_next - v_o) >= -xi (d - d_s) / (d_i - d_s).
+  The obstacles' current state is the scene's (`scene.moving`: the rigid capsules now, their velocity by a central
+  difference of +-5 ms of their own motion; the human's joint state q, qd, its capsules' velocity by a central
+  difference of its forward kinematics along qd), as the braking shield reads it.
 
-    min ||a1 - a1_desired||^2  s.t.  G a1 <= h,  lo <= a1 <= hi
+    min ||a1 - a1_des||^2  s.t.  G a1 <= h,  lo <= a1 <= hi                                    (eq. 2.20)
 
-Closest points come from a Warp kernel over all pairs of all worlds; the Jacobians and the QPs (qpsolvers with
-daqp, or osqp) are solved on the host, one small dense QP per world. A problem the solver declares infeasible
-is counted (`infeasible` in info, `infeasible_total`) and that world brakes instead: never hidden.
+Everything runs for all worlds at once on the scene's device: one Warp launch places every link and capsule, one
+computes every pair's closest points, distance and Jacobian row n^T (J_a - J_b) (a walk up the kinematic chain per
+pair; no loop over worlds), and the QPs of all worlds are solved together in torch (sharing memory with Warp).
+
+The solver (`solver="batched"`, the default) is a compact primal-dual interior-point method (Mehrotra's predictor-
+corrector) in float64, written here rather than taken from a library: the batched torch QP libraries on PyPI
+(qpth: interior point with an m x m KKT factor per world and no infeasibility report; cvxpylayers: a conic solver
+per problem on the host) do not fit a projection with a few dozen constraints per world, and proxsuite batches
+on CPU threads only. With the identity Hessian every Newton step is one J x J Cholesky factor per world
+(I + G^T D G + box terms, positive definite by construction), reused for the corrector; the rows are the pairs
+within the influence distance, gathered to the batch's largest count, normalised to unit length. At most
+`MAX_ITERATIONS` steps; converged worlds are frozen. Then every world's answer is clipped into [lo, hi] and
+checked against its own constraints: where some linearised damper is violated by more than
+`FEASIBILITY_TOLERANCE` (in m/s of the distance's rate) the world is infeasible: it is counted (`infeasible` in
+info, `infeasible_total`) and brakes instead, never hidden. The per-world host solvers of qpsolvers stay
+available (`solver="daqp"` or `"osqp"`, the same constraints): daqp is the oracle of the tests and the peer of
+`shieldbench perf qp`.
 """
 
 from __future__ import annotations
@@ -20,48 +44,324 @@ import dataclasses
 import math
 
 import numpy as np
+import torch
 import warp as wp
 
 from scenes import distance
-from scenes.collision import GeometryArrays
-from scenes.kinematics import JointType, link_transforms_reference
+from scenes.arrays import as_warp
+from scenes.collision import GeometryArrays, place_capsules_kernel
+from scenes.kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE, TreeArrays
 from shields.base import ShieldConfig, ShieldResult, accept_every_start
 from shields.kinematic import KinematicShield
 
 # No gradients are needed: skipping the adjoint code halves what Warp compiles (minutes for CUDA).
 wp.set_module_options({"enable_backward": False})
 
+SOLVERS = ("batched", "daqp", "osqp")  # the batched interior point on the device, or a qpsolvers backend per world
+MAX_ITERATIONS = 40  # interior-point steps at most (converged problems take 8-20)
+FEASIBILITY_TOLERANCE = 1e-5  # m/s: the largest violation of a linearised damper an answer may have
+CONVERGENCE_TOLERANCE = 1e-9  # relative residuals and complementarity at which a world stops iterating
+VELOCITY_STEP = 0.005  # s: the central difference of the moving obstacles' motion that gives their velocity
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Kernels: poses, obstacle spheres, constraint rows
+# ----------------------------------------------------------------------------------------------------------------
 
 @wp.kernel
-def _closest_points_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1: wp.array2d(dtype=wp.vec3),
-                           out_d: wp.array2d(dtype=wp.float32), out_a: wp.array2d(dtype=wp.vec3),
-                           out_b: wp.array2d(dtype=wp.vec3)):
-    """Per world and checked pair (capsule-capsule, then capsule-box, capsule-floor): the signed distance and
-    the closest points on the cores (capsule axes, box surface, floor plane)."""
+def _pack_kernel(q: wp.array2d(dtype=wp.float32), human_q: wp.array2d(dtype=wp.float32),
+                 human_qd: wp.array2d(dtype=wp.float32), step: float, out: wp.array2d(dtype=wp.float32)):
+    """Pose rows w * S + s of the whole tree (S = 3 with a human: its joints at t = 0, -step, +step along qd)."""
+    w, s = wp.tid()
+    samples = out.shape[0] // q.shape[0]
+    row = w * samples + s
+    for j in range(q.shape[1]):
+        out[row, j] = q[w, j]
+    offset = 0.0
+    if s == 1:
+        offset = -step
+    elif s == 2:
+        offset = step
+    for j in range(human_q.shape[1]):
+        out[row, q.shape[1] + j] = human_q[w, j] + offset * human_qd[w, j]
+
+
+@wp.func
+def _sphere(a: wp.vec3, b: wp.vec3, r: float):
+    """The sphere around a capsule: its centre and radius (half the length plus the capsule's radius)."""
+    return 0.5 * (a + b), 0.5 * wp.length(b - a) + r
+
+
+@wp.kernel
+def _rigid_spheres_kernel(m0: wp.array3d(dtype=wp.vec3), m1: wp.array3d(dtype=wp.vec3),
+                          mr: wp.array3d(dtype=wp.float32), step: float, centre: wp.array2d(dtype=wp.vec3),
+                          radius: wp.array2d(dtype=wp.float32), velocity: wp.array2d(dtype=wp.vec3)):
+    """Rigid moving capsules at t = 0, -step, +step (samples 0, 1, 2): spheres now and their velocity."""
+    w, m = wp.tid()
+    c, r = _sphere(m0[w, 0, m], m1[w, 0, m], mr[w, 0, m])
+    c_before, r_before = _sphere(m0[w, 1, m], m1[w, 1, m], mr[w, 1, m])
+    c_after, r_after = _sphere(m0[w, 2, m], m1[w, 2, m], mr[w, 2, m])
+    centre[w, m] = c
+    radius[w, m] = r
+    velocity[w, m] = (c_after - c_before) / (2.0 * step)
+
+
+@wp.kernel
+def _human_spheres_kernel(p0: wp.array2d(dtype=wp.vec3), p1: wp.array2d(dtype=wp.vec3),
+                          capsule_radius: wp.array(dtype=wp.float32), capsules: wp.array(dtype=wp.int32),
+                          offset: int, step: float, centre: wp.array2d(dtype=wp.vec3),
+                          radius: wp.array2d(dtype=wp.float32), velocity: wp.array2d(dtype=wp.vec3)):
+    """The human's capsules (pose rows w * 3 + {0, 1, 2}: now, -step, +step along its qd) as spheres."""
     w, k = wp.tid()
+    c = capsules[k]
+    r = capsule_radius[c]
+    now, rad = _sphere(p0[w * 3, c], p1[w * 3, c], r)
+    before, r_b = _sphere(p0[w * 3 + 1, c], p1[w * 3 + 1, c], r)
+    after, r_a = _sphere(p0[w * 3 + 2, c], p1[w * 3 + 2, c], r)
+    centre[w, offset + k] = now
+    radius[w, offset + k] = rad
+    velocity[w, offset + k] = (after - before) / (2.0 * step)
+
+
+@wp.func
+def _add_point_rate(tree: TreeArrays, links: wp.array2d(dtype=wp.transform), pose: int, link: int, point: wp.vec3,
+                    normal: wp.vec3, sign: float, num_joints: int, w: int, row: int,
+                    grad: wp.array3d(dtype=wp.float32)):
+    """grad[w, row, :] += sign * n^T d(point)/dq for a point fixed to `link`: a walk up its kinematic chain."""
+    node = link
+    while node >= 0:
+        col = tree.q_column[node]
+        kind = tree.joint_type[node]
+        if col >= 0 and col < num_joints:
+            tf = links[pose, node]
+            axis = wp.transform_vector(tf, tree.axis[node])
+            if kind == JOINT_REVOLUTE:
+                grad[w, row, col] = grad[w, row, col] + sign * wp.dot(normal, wp.cross(
+                    axis, point - wp.transform_get_translation(tf)))
+            elif kind == JOINT_PRISMATIC:
+                grad[w, row, col] = grad[w, row, col] + sign * wp.dot(normal, axis)
+        node = tree.parent[node]
+
+
+@wp.kernel
+def _rows_kernel(tree: TreeArrays, geo: GeometryArrays, links: wp.array2d(dtype=wp.transform),
+                 p0: wp.array2d(dtype=wp.vec3), p1: wp.array2d(dtype=wp.vec3), samples: int, num_joints: int,
+                 ee_capsule: wp.array(dtype=wp.int32), obstacle_centre: wp.array2d(dtype=wp.vec3),
+                 obstacle_radius: wp.array2d(dtype=wp.float32), obstacle_velocity: wp.array2d(dtype=wp.vec3),
+                 out_d: wp.array2d(dtype=wp.float32), grad: wp.array3d(dtype=wp.float32),
+                 out_rate: wp.array2d(dtype=wp.float32)):
+    """Per world and constraint row: the signed distance d, the row n^T (J_a - J_b) (grad, zeroed beforehand) and
+    the obstacle's own rate n^T v_o (0 for self and static pairs). Rows: self capsule pairs, capsule-box,
+    capsule-floor, then end-effector sphere x moving-obstacle sphere."""
+    w, k = wp.tid()
+    pose = w * samples
     n_cc = geo.cc.shape[0]
     n_cb = geo.cb.shape[0]
+    n_cf = geo.cf.shape[0]
+    rate = float(0.0)
+    d = float(0.0)
     if k < n_cc:
         i = geo.cc[k][0]
         j = geo.cc[k][1]
-        d, a, b = distance.segment_segment_closest_points(p0[w, i], p1[w, i], p0[w, j], p1[w, j])
-        out_d[w, k] = d - geo.capsule_radius[i] - geo.capsule_radius[j]
-    elif k < n_cc + n_cb:
-        m = k - n_cc
-        i = geo.cb[m][0]
-        bx = geo.cb[m][1]
-        d, a, b = distance.segment_box_closest_points(p0[w, i], p1[w, i], geo.box_center[bx], geo.box_rotation[bx],
-                                                      geo.box_half[bx])
-        out_d[w, k] = d - geo.capsule_radius[i]
+        dd, a, b = distance.segment_segment_closest_points(p0[pose, i], p1[pose, i], p0[pose, j], p1[pose, j])
+        d = dd - geo.capsule_radius[i] - geo.capsule_radius[j]
+        normal = wp.normalize(a - b)
+        _add_point_rate(tree, links, pose, geo.capsule_link[i], a, normal, 1.0, num_joints, w, k, grad)
+        _add_point_rate(tree, links, pose, geo.capsule_link[j], b, normal, -1.0, num_joints, w, k, grad)
+    elif k < n_cc + n_cb + n_cf:
+        i = int(0)
+        dd = float(0.0)
+        a = wp.vec3(0.0)
+        b = wp.vec3(0.0)
+        if k < n_cc + n_cb:
+            m = k - n_cc
+            i = geo.cb[m][0]
+            bx = geo.cb[m][1]
+            dd, a, b = distance.segment_box_closest_points(p0[pose, i], p1[pose, i], geo.box_center[bx],
+                                                           geo.box_rotation[bx], geo.box_half[bx])
+        else:
+            m = k - n_cc - n_cb
+            i = geo.cf[m][0]
+            dd, a, b = distance.segment_halfspace_closest_points(p0[pose, i], p1[pose, i], wp.vec3(0.0, 0.0, 1.0),
+                                                                 geo.floor_height[geo.cf[m][1]])
+        d = dd - geo.capsule_radius[i]
+        normal = wp.normalize(a - b)
+        _add_point_rate(tree, links, pose, geo.capsule_link[i], a, normal, 1.0, num_joints, w, k, grad)
     else:
-        m = k - n_cc - n_cb
-        i = geo.cf[m][0]
-        d, a, b = distance.segment_halfspace_closest_points(p0[w, i], p1[w, i], wp.vec3(0.0, 0.0, 1.0),
-                                                            geo.floor_height[geo.cf[m][1]])
-        out_d[w, k] = d - geo.capsule_radius[i]
-    out_a[w, k] = a
-    out_b[w, k] = b
+        m = k - n_cc - n_cb - n_cf
+        n_obs = obstacle_centre.shape[1]
+        e = ee_capsule[m // n_obs]
+        o = m % n_obs
+        centre, r = _sphere(p0[pose, e], p1[pose, e], geo.capsule_radius[e])
+        delta = centre - obstacle_centre[w, o]
+        d = wp.length(delta) - r - obstacle_radius[w, o]
+        normal = wp.normalize(delta)
+        _add_point_rate(tree, links, pose, geo.capsule_link[e], centre, normal, 1.0, num_joints, w, k, grad)
+        rate = wp.dot(normal, obstacle_velocity[w, o])
+    out_d[w, k] = d
+    out_rate[w, k] = rate
 
+
+# ----------------------------------------------------------------------------------------------------------------
+# The batched solver
+# ----------------------------------------------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class Solution:
+    """The batched solver's answer per world: x (W, J) clipped into [lo, hi], `feasible` (every constraint within
+    the tolerance), `converged` (the interior point met its tolerances), `violation` (the largest G x - h), and the
+    iterations taken by the slowest world."""
+
+    x: torch.Tensor
+    feasible: torch.Tensor
+    converged: torch.Tensor
+    violation: torch.Tensor
+    iterations: int
+
+
+def solve_projection(target, G, h, lo, hi, mask=None, tolerance: float = FEASIBILITY_TOLERANCE,
+                     max_iterations: int = MAX_ITERATIONS) -> Solution:
+    """min ||x - target||^2 s.t. G x <= h (rows where mask), lo <= x <= hi, for a batch of worlds at once.
+
+    target, lo, hi: (W, J); G: (W, K, J); h, mask: (W, K) (torch tensors on one device; computed in float64).
+    A primal-dual interior point with Mehrotra's predictor-corrector (see the module's docstring). hi < lo is
+    taken as hi = lo. A world is `feasible` where its answer, clipped into [lo, hi], violates no masked row by more
+    than `tolerance` (in the rows' own units). On a CPU it runs on one torch thread (as Warp's CPU kernels do):
+    these small batched matrices gain nothing from more, and on a shared CPU spinning threads cost up to 15x."""
+    if G.device.type != "cpu":
+        return _solve_projection(target, G, h, lo, hi, mask, tolerance, max_iterations)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _solve_projection(target, G, h, lo, hi, mask, tolerance, max_iterations)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _solve_projection(target, G, h, lo, hi, mask, tolerance: float, max_iterations: int) -> Solution:
+    f64 = torch.float64
+    c, G, h = target.to(f64), G.to(f64), h.to(f64)
+    lo = lo.to(f64)
+    hi = torch.maximum(hi.to(f64), lo)
+    W, K, J = G.shape
+    if K == 0:  # the box alone: its projection is the clip
+        x = torch.minimum(torch.maximum(torch.nan_to_num(c), lo), hi)
+        ok = torch.isfinite(c).all(dim=1) & torch.isfinite(lo).all(dim=1) & torch.isfinite(hi).all(dim=1)
+        return Solution(x, ok, ok.clone(), torch.full((W,), -math.inf, dtype=f64, device=G.device), 0)
+    mask = torch.ones((W, K), dtype=torch.bool, device=G.device) if mask is None else mask.to(torch.bool)
+    norm = torch.linalg.vector_norm(G, dim=2)
+    degenerate = mask & (norm < 1e-12)  # 0 <= h: always true or never
+    hopeless = (degenerate & (h < -tolerance)).any(dim=1)
+    live = mask & ~degenerate & torch.isfinite(h) & torch.isfinite(G).all(dim=2)
+    bad_input = (mask & ~degenerate & ~live).any(dim=1) | ~torch.isfinite(c).all(dim=1) \
+        | ~torch.isfinite(lo).all(dim=1) | ~torch.isfinite(hi).all(dim=1)
+    m = live.to(f64)
+    scale = torch.where(live, norm, torch.ones_like(norm))
+    A = torch.where(live[..., None], G / scale[..., None], torch.zeros_like(G))
+    b = torch.where(live, h / scale, torch.zeros_like(h))
+    c = torch.nan_to_num(c)
+    lo, hi = torch.nan_to_num(lo), torch.nan_to_num(hi)
+    # a box of (almost) no width has no interior: widened by a hair for the iterations, clipped back at the end
+    width = torch.clamp(1e-9 * (1.0 + torch.maximum(lo.abs(), hi.abs())), min=1e-12)
+    u = torch.maximum(hi, lo + width)
+    x = torch.minimum(torch.maximum(c, lo), u)
+    sG = torch.clamp(b - (A @ x[..., None])[..., 0], min=0.0) + 1.0
+    su, sl = torch.clamp(u - x, min=0.0) + 1.0, torch.clamp(x - lo, min=0.0) + 1.0
+    zG, zu, zl = m.clone(), torch.ones_like(x), torch.ones_like(x)
+    sG = torch.where(live, sG, torch.ones_like(sG))
+    rows = m.sum(dim=1) + 2 * J
+    scale_c = 1.0 + c.abs().amax(dim=1)
+    scale_b = 1.0 + torch.maximum(b.abs().amax(dim=1) if K else torch.zeros(W, dtype=f64, device=G.device),
+                                  torch.maximum(lo.abs(), u.abs()).amax(dim=1))
+    active = ~(hopeless | bad_input)
+    # where the box projection of the target keeps every row, it is the answer (no damper is active): exact
+    clipped = torch.minimum(torch.maximum(c, lo), hi)
+    free = ((A @ clipped[..., None])[..., 0] <= b).all(dim=1) & active
+    active &= ~free
+    converged = torch.zeros(W, dtype=torch.bool, device=G.device)
+    eye = torch.eye(J, dtype=f64, device=G.device)
+    At = A.transpose(1, 2)
+    iterations = 0
+    for iterations in range(1, max_iterations + 1):
+        rd = x - c + (At @ zG[..., None])[..., 0] + zu - zl
+        rpG = ((A @ x[..., None])[..., 0] + sG - b) * m
+        rpu, rpl = x + su - u, -x + sl + lo
+        mu = ((sG * zG * m).sum(dim=1) + (su * zu).sum(dim=1) + (sl * zl).sum(dim=1)) / rows
+        done = (rd.abs().amax(dim=1) <= CONVERGENCE_TOLERANCE * scale_c) \
+            & (torch.maximum(rpG.abs().amax(dim=1) if K else torch.zeros_like(mu),
+                             torch.maximum(rpu.abs().amax(dim=1), rpl.abs().amax(dim=1)))
+               <= CONVERGENCE_TOLERANCE * scale_b) & (mu <= 1e-3 * CONVERGENCE_TOLERANCE * scale_c * scale_b)
+        converged |= done & active
+        active &= ~done
+        # a certificate of infeasibility (Farkas): duals growing without bound along y >= 0 with A^T y = 0 and
+        # b^T y < 0; such a world stops (it is reported infeasible below)
+        z_max = torch.maximum(zG.amax(dim=1), torch.maximum(zu.amax(dim=1), zl.amax(dim=1)))
+        big = z_max > 1e6 * scale_c
+        if bool((big & active).any()):
+            y = torch.where(big, 1.0 / z_max, torch.zeros_like(z_max))[:, None]
+            dual = ((At @ (zG * y)[..., None])[..., 0] + (zu - zl) * y).abs().amax(dim=1)
+            gap = (b * zG * y).sum(dim=1) + (u * zu * y).sum(dim=1) - (lo * zl * y).sum(dim=1)
+            certified = big & (dual <= 1e-6 * scale_c) & (gap < -1e-6 * scale_b)
+            hopeless |= certified & active
+            active &= ~certified
+        if not bool(active.any()):
+            break
+        DG = torch.clamp(zG / sG, max=1e14) * m
+        Du, Dl = torch.clamp(zu / su, max=1e14), torch.clamp(zl / sl, max=1e14)
+        H = eye + At @ (DG[..., None] * A) + torch.diag_embed(Du + Dl)
+        L, info = torch.linalg.cholesky_ex(H)
+        active &= info == 0
+        L = torch.where((info == 0)[:, None, None], L, eye.expand_as(L))
+
+        def newton(rcG, rcu, rcl):
+            rhs = -rd - (At @ ((DG * rpG - rcG / sG * m)[..., None]))[..., 0] - (Du * rpu - rcu / su) \
+                + (Dl * rpl - rcl / sl)
+            dx = torch.cholesky_solve(rhs[..., None], L)[..., 0]
+            dzG = (DG * ((A @ dx[..., None])[..., 0] + rpG) - rcG / sG) * m
+            dzu = Du * (dx + rpu) - rcu / su
+            dzl = Dl * (-dx + rpl) - rcl / sl
+            dsG = -(rcG + sG * dzG) / torch.where(live, zG, torch.ones_like(zG)) * m
+            dsu, dsl = -(rcu + su * dzu) / zu, -(rcl + sl * dzl) / zl
+            return dx, (dsG, dsu, dsl), (dzG, dzu, dzl)
+
+        def longest(v, dv):
+            ratio = torch.where(dv < 0, -v / torch.where(dv < 0, dv, -torch.ones_like(dv)),
+                                torch.full_like(v, math.inf))
+            return ratio.amin(dim=1) if ratio.shape[1] else torch.full((W,), math.inf, dtype=f64, device=G.device)
+
+        def step_length(ds, dz):
+            alpha = torch.ones(W, dtype=f64, device=G.device)
+            for v, dv in zip((sG, su, sl, zG, zu, zl), (*ds, *dz)):
+                alpha = torch.minimum(alpha, longest(v, dv))
+            return alpha
+
+        _, ds, dz = newton(sG * zG * m, su * zu, sl * zl)  # the affine (predictor) direction
+        alpha = step_length(ds, dz)[:, None]
+        mu_aff = (((sG + alpha * ds[0]) * (zG + alpha * dz[0]) * m).sum(dim=1)
+                  + ((su + alpha * ds[1]) * (zu + alpha * dz[1])).sum(dim=1)
+                  + ((sl + alpha * ds[2]) * (zl + alpha * dz[2])).sum(dim=1)) / rows
+        sigma = (torch.clamp(mu_aff / torch.clamp(mu, min=1e-300), 0.0, 1.0) ** 3)[:, None]
+        target_mu = sigma * mu[:, None]
+        dx, ds, dz = newton((sG * zG + ds[0] * dz[0] - target_mu) * m, su * zu + ds[1] * dz[1] - target_mu,
+                            sl * zl + ds[2] * dz[2] - target_mu)
+        alpha = (0.99 * step_length(ds, dz)).clamp(max=1.0) * active.to(f64)
+        a = alpha[:, None]
+        x = x + a * dx
+        sG, su, sl = sG + a * ds[0], su + a * ds[1], sl + a * ds[2]
+        zG, zu, zl = zG + a * dz[0], zu + a * dz[1], zl + a * dz[2]
+        sG = torch.where(live, sG, torch.ones_like(sG))
+    x = torch.where(free[:, None], clipped, torch.minimum(torch.maximum(torch.nan_to_num(x), lo), hi))
+    converged |= free
+    raw = (G.to(f64) @ x[..., None])[..., 0] - torch.nan_to_num(h, nan=-math.inf)
+    violation = torch.where(mask, raw, torch.full_like(raw, -math.inf)).amax(dim=1) if K else \
+        torch.full((W,), -math.inf, dtype=f64, device=G.device)
+    feasible = (violation <= tolerance) & ~hopeless & ~bad_input & torch.isfinite(x).all(dim=1)
+    return Solution(x, feasible, converged, violation, iterations)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# The layer
+# ----------------------------------------------------------------------------------------------------------------
 
 @dataclasses.dataclass(frozen=True)
 class QPConfig(ShieldConfig):
@@ -70,7 +370,8 @@ class QPConfig(ShieldConfig):
     safety_distance: float = 0.01  # m, d_s: the constraint keeps every pair at least this far apart
     influence_distance: float = 0.2  # m, d_i: pairs closer than this are constrained
     damping: float = 1.0  # xi: the velocity damper's gain
-    solver: str = "daqp"  # a qpsolvers backend
+    solver: str = "batched"  # SOLVERS: the batched interior point on the device, or a qpsolvers backend per world
+    moving: bool = True  # also constrain the end effectors against the moving obstacles (where the scene has any)
 
     def validate(self) -> None:
         for name in ("safety_distance", "influence_distance", "damping"):
@@ -78,40 +379,69 @@ class QPConfig(ShieldConfig):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise ValueError(f"{name}: invalid value {value!r}")
         if not 0 <= self.safety_distance < self.influence_distance:
-            raise ValueError("need 0 <= safety_distance < influence_distance")
+            raise ValueError(f"safety_distance, influence_distance: need 0 <= safety_distance < influence_distance, "
+                             f"got {self.safety_distance!r} and {self.influence_distance!r}")
         if not self.damping > 0:
             raise ValueError(f"damping: must be positive, got {self.damping!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver: unknown solver {self.solver!r}; valid: {', '.join(SOLVERS)}")
+        if not isinstance(self.moving, bool):
+            raise ValueError(f"moving: must be true or false, got {self.moving!r}")
 
 
 class QPSafetyLayer:
-    """Minimal action change under velocity-damper distance constraints (static and self pairs).
-
-    Options come as a `QPConfig` and/or as its fields by keyword (keywords override the config)."""
+    """Minimal action change under velocity-damper distance constraints (self, static and, with `moving`, end
+    effectors vs moving obstacles). Options come as a `QPConfig` and/or as its fields by keyword (keywords override
+    the config)."""
 
     name = "qp"
     penalty = None
 
     def __init__(self, scene, dt: float = 0.1, config: QPConfig | None = None, **options):
-        import qpsolvers
-
         try:
             config = dataclasses.replace(config or QPConfig(), **options)
         except TypeError as err:
             raise ValueError(f"QP safety layer: {err}") from None
         config.validate()
-        if config.solver not in qpsolvers.available_solvers:
-            raise ValueError(f"QP solver {config.solver!r} is not installed; available: "
-                             f"{qpsolvers.available_solvers}")
+        if config.solver != "batched":
+            import qpsolvers
+
+            if config.solver not in qpsolvers.available_solvers:
+                raise ValueError(f"solver: QP solver {config.solver!r} is not installed; available: "
+                                 f"{qpsolvers.available_solvers}")
         self.config = config
         self.scene, self.dt, self.solver = scene, float(dt), config.solver
         self.d_s, self.d_i, self.xi = float(config.safety_distance), float(config.influence_distance), \
             float(config.damping)
+        self.device = scene.device
         self.kinematic = KinematicShield(scene.limits, dt, device=scene.device, dtype=np.float32)
-        pairs = scene.pairs
-        self._links = [(i, j) for i, j in pairs.capsule_capsule[pairs.capsule_capsule_category == 0]]
-        self._obstacle_links = [int(i) for i in pairs.capsule_box[:, 0]] + [int(i) for i in pairs.capsule_floor[:, 0]]
         self._geo = scene.device_geometry(include_moving=False)
-        self.infeasible_total = 0
+        pairs = scene.pairs.without_moving()
+        self.num_pair_rows = len(pairs.capsule_capsule) + len(pairs.capsule_box) + len(pairs.capsule_floor)
+        # the moving obstacles as spheres: each robot's last link (its tips' links) vs each obstacle
+        self.moving = bool(config.moving and scene.moving is not None)
+        caps = scene.capsules
+        tip_links = sorted({link for _, link, _ in scene.tips})
+        self.ee_capsules = [int(c) for c in np.nonzero(np.isin(caps.link, tip_links) & ~caps.moving)[0]]
+        self.human_capsules = [int(c) for c in np.nonzero(caps.moving)[0]] if self.moving else []
+        self.num_rigid = scene.moving.num_rigid if self.moving else 0
+        self.num_obstacles = self.num_rigid + len(self.human_capsules)
+        self.num_moving_rows = len(self.ee_capsules) * self.num_obstacles if self.moving else 0
+        self.num_rows = self.num_pair_rows + self.num_moving_rows
+        self._samples = 3 if self.moving and scene.human is not None else 1
+        self._ee = wp.array(np.array(self.ee_capsules or [0], np.int32), dtype=wp.int32, device=self.device)
+        self._human = wp.array(np.array(self.human_capsules or [0], np.int32), dtype=wp.int32, device=self.device)
+        self._infeasible_total = torch.zeros((), dtype=torch.int64, device=self._torch_device)
+        self.last_solution: Solution | None = None
+
+    @property
+    def _torch_device(self) -> str:
+        return f"cuda:{self.device.ordinal}" if self.device.is_cuda else "cpu"
+
+    @property
+    def infeasible_total(self) -> int:
+        """Decisions (world x step) whose QP was infeasible (those worlds braked), since the layer was built."""
+        return int(self._infeasible_total.item())
 
     def reset(self, q, qd=None, qdd=None, worlds=None):
         pass
@@ -119,79 +449,118 @@ class QPSafetyLayer:
     def accepts_start(self, q, worlds=None) -> np.ndarray:
         return accept_every_start(q, worlds)
 
-    def _point_jacobians(self, tf: np.ndarray, links: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """(W, P, 3, J): d point / d q for points fixed to `links` (P,), world positions points (W, P, 3)."""
-        tree, scene = self.scene.tree, self.scene
-        W, P = points.shape[:2]
-        jac = np.zeros((W, P, 3, scene.num_joints))
-        for p, link in enumerate(links):
-            node = int(link)
-            while node >= 0:
-                col = tree.q_column[node]
-                if 0 <= col < scene.num_joints:
-                    axis = tf[:, node, :3, :3] @ tree.axis[node]
-                    if tree.joint_type[node] == JointType.REVOLUTE:
-                        jac[:, p, :, col] = np.cross(axis, points[:, p] - tf[:, node, :3, 3])
-                    elif tree.joint_type[node] == JointType.PRISMATIC:
-                        jac[:, p, :, col] = axis
-                node = int(tree.parent[node])
-        return jac
+    # ------------------------------------------------------------------------------------------------------
+    def constraint_rows(self, q):
+        """For robot poses q (W, J): per world and row the signed distance d (W, R), the Jacobian row
+        n^T (J_a - J_b) (W, R, J) and the obstacle's own rate n^T v_o (W, R) (0 for self and static pairs), as Warp
+        arrays. Rows: the scene's self pairs, capsule-box, capsule-floor, then (with `moving`) end-effector spheres
+        x moving-obstacle spheres."""
+        scene, dev = self.scene, self.device
+        W, J = q.shape
+        S = self._samples
+        tree = scene.tree
+        human_q = human_qd = wp.zeros((W, 0), dtype=wp.float32, device=dev)
+        if scene.human is not None:  # the human's pose is part of the tree (it stands where it is now)
+            human_q, human_qd = scene.moving.q, scene.moving.qd
+            if not (self.moving and S == 3):
+                human_qd = wp.zeros_like(human_q)
+        packed = wp.empty((W * S, tree.num_q), dtype=wp.float32, device=dev)
+        wp.launch(_pack_kernel, dim=(W, S), inputs=[q, human_q, human_qd, VELOCITY_STEP], outputs=[packed],
+                  device=dev)
+        links = wp.empty((W * S, len(tree.link_names)), dtype=wp.transform, device=dev)
+        C = len(scene.capsules.link)
+        p0, p1 = wp.empty((W * S, C), dtype=wp.vec3, device=dev), wp.empty((W * S, C), dtype=wp.vec3, device=dev)
+        wp.launch(place_capsules_kernel, dim=W * S,
+                  inputs=[scene.device_tree, self._geo, packed, S, wp.empty(0, dtype=wp.int32, device=dev)],
+                  outputs=[links, p0, p1], device=dev)
+        O = max(self.num_obstacles, 1)
+        centre = wp.zeros((W, O), dtype=wp.vec3, device=dev)
+        radius = wp.zeros((W, O), dtype=wp.float32, device=dev)
+        velocity = wp.zeros((W, O), dtype=wp.vec3, device=dev)
+        if self.moving and self.num_rigid:
+            m0, m1, mr = scene.moving.rigid_capsules_at(np.array([0.0, -VELOCITY_STEP, VELOCITY_STEP]))
+            wp.launch(_rigid_spheres_kernel, dim=(W, self.num_rigid), inputs=[m0, m1, mr, VELOCITY_STEP],
+                      outputs=[centre, radius, velocity], device=dev)
+        if self.human_capsules:
+            wp.launch(_human_spheres_kernel, dim=(W, len(self.human_capsules)),
+                      inputs=[p0, p1, self._geo.capsule_radius, self._human, self.num_rigid, VELOCITY_STEP],
+                      outputs=[centre, radius, velocity], device=dev)
+        R = max(self.num_rows, 1)
+        d = wp.full((W, R), 1.0e3, dtype=wp.float32, device=dev)
+        grad = wp.zeros((W, R, J), dtype=wp.float32, device=dev)
+        rate = wp.zeros((W, R), dtype=wp.float32, device=dev)
+        if self.num_rows:
+            wp.launch(_rows_kernel, dim=(W, self.num_rows),
+                      inputs=[scene.device_tree, self._geo, links, p0, p1, S, J, self._ee, centre, radius,
+                              velocity], outputs=[d, grad, rate], device=dev)
+        return d, grad, rate
 
-    def filter(self, state, action) -> ShieldResult:
+    def problem(self, q, qd, qdd, desired, lo, hi):
+        """The QPs of all worlds as torch tensors (float64), the arguments of `solve_projection`: target (W, J),
+        G (W, K, J), h (W, K), lo, hi (W, J), mask (W, K), with K the largest number of rows within the influence distance of any world (those rows
+        gathered first)."""
+        d, grad, rate = (wp.to_torch(x).to(torch.float64) for x in self.constraint_rows(q))
+        qd_t, qdd_t = (wp.to_torch(x).to(torch.float64) for x in (qd, qdd))
+        W, R, J = grad.shape
+        close = (d < self.d_i) | torch.isnan(d)  # a distance that is not a number is never far: fail closed
+        K = int(close.sum(dim=1).max().item()) if R else 0
+        order = torch.argsort((~close).to(torch.int8), dim=1, stable=True)[:, :K]
+        d, rate, mask = (torch.gather(x, 1, order) for x in (d, rate, close))
+        grad = torch.gather(grad, 1, order[..., None].expand(W, K, J))
+        bound = self.xi * (d - self.d_s) / (self.d_i - self.d_s)
+        G = -0.5 * self.dt * grad
+        h = bound + (grad @ (qd_t + 0.5 * self.dt * qdd_t)[..., None])[..., 0] - rate
+        target, lo_t, hi_t = (wp.to_torch(x).to(torch.float64) for x in (desired, lo, hi))
+        return target, G, h, lo_t, hi_t, mask
+
+    def _solve_host(self, target, G, h, lo, hi, mask):
+        """The per-world qpsolvers path (daqp, osqp): one small dense QP per world on the host."""
         import qpsolvers
 
-        q, qd, qdd = state
-        scene = self.scene
-        desired, lo, hi = self.kinematic.next_acceleration_and_bounds(action, q, qd, qdd)
-        lo, hi = lo.numpy().astype(np.float64), hi.numpy().astype(np.float64)
-        brake = self.kinematic.braking_acceleration(q, qd, qdd).numpy()
-        W, J = q.shape
-        qn, qdn, qddn, des = (x.numpy().astype(np.float64) for x in (q, qd, qdd, desired))
-        # closest points of every checked pair at the current setpoints
-        p0, p1 = scene.capsule_positions(q, include_moving=False)
-        n_pairs = len(self._links) + len(self._obstacle_links)
-        dist = wp.empty((W, max(n_pairs, 1)), dtype=wp.float32, device=scene.device)
-        pa, pb = (wp.empty((W, max(n_pairs, 1)), dtype=wp.vec3, device=scene.device) for _ in range(2))
-        if n_pairs:
-            wp.launch(_closest_points_kernel, dim=(W, n_pairs), inputs=[self._geo, p0.reshape((W, -1)),
-                                                                        p1.reshape((W, -1))],
-                      outputs=[dist, pa, pb], device=scene.device)
-        d, a_pts, b_pts = dist.numpy()[:, :n_pairs], pa.numpy()[:, :n_pairs], pb.numpy()[:, :n_pairs]
-        full_q = np.zeros((W, scene.tree.num_q))
-        full_q[:, :J] = qn
-        tf = link_transforms_reference(scene.tree, full_q)
-        link = scene.capsules.link
-        a_links = np.array([link[i] for i, _ in self._links] + [link[i] for i in self._obstacle_links], int)
-        b_links = np.array([link[j] for _, j in self._links], int)
-        ja = self._point_jacobians(tf, a_links, a_pts)
-        jb = self._point_jacobians(tf, b_links, b_pts[:, : len(self._links)])
-        jrel = ja.copy()
-        jrel[:, : len(self._links)] -= jb
-        normal = a_pts - b_pts
-        normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-9)
-        out = np.empty((W, J), np.float32)
-        infeasible = np.zeros(W, np.int32)
+        t, Gn, hn, lon, hin, mn = (x.cpu().numpy() for x in (target, G, h, lo, hi, mask))
+        W, J = t.shape
+        x = np.zeros((W, J))
+        ok = np.zeros(W, bool)
         for w in range(W):
-            close = np.nonzero(d[w] < self.d_i)[0]
-            g_rows = np.einsum("pk,pkj->pj", normal[w, close], jrel[w, close])  # d(distance)/dq
-            bound = self.xi * (d[w, close] - self.d_s) / (self.d_i - self.d_s)
-            G = -0.5 * self.dt * g_rows
-            h = bound + g_rows @ (qdn[w] + 0.5 * self.dt * qddn[w])
-            lo_w, hi_w = lo[w], np.maximum(hi[w], lo[w])
-            x = None
-            if close.size == 0:
-                x = np.clip(des[w], lo_w, hi_w)
-            else:
-                try:
-                    x = qpsolvers.solve_qp(np.eye(J), -des[w], G, h, lb=lo_w, ub=hi_w, solver=self.solver)
-                except Exception:  # noqa: BLE001 - a solver failure is reported as infeasible
-                    x = None
-            if x is None or not np.all(np.isfinite(x)):
-                infeasible[w] = 1
-                x = brake[w]
-            out[w] = np.clip(x, lo_w, hi_w)
-        self.infeasible_total += int(infeasible.sum())
-        qdd_next = wp.array(out, dtype=wp.float32, device=scene.device)
-        adjusted = (np.abs(out - des).max(axis=1) > 1e-5 * (scene.limits.acceleration_max.max())).astype(np.int32)
-        return ShieldResult(action, wp.array(adjusted, dtype=wp.int32, device=scene.device), qdd_next,
-                            {"infeasible": infeasible})
+            rows = mn[w]
+            lo_w, hi_w = lon[w], np.maximum(hin[w], lon[w])
+            if not rows.any():
+                x[w], ok[w] = np.clip(t[w], lo_w, hi_w), True
+                continue
+            try:
+                sol = qpsolvers.solve_qp(np.eye(J), -t[w], Gn[w, rows], hn[w, rows], lb=lo_w, ub=hi_w,
+                                         solver=self.solver)
+            except Exception:  # noqa: BLE001 - a solver failure is reported as infeasible
+                sol = None
+            if sol is not None and np.all(np.isfinite(sol)):
+                x[w], ok[w] = np.clip(sol, lo_w, hi_w), True
+        xt = torch.as_tensor(x, device=target.device)
+        raw = (G @ xt[..., None])[..., 0] - h
+        violation = torch.where(mask, raw, torch.full_like(raw, -math.inf)).amax(dim=1) if G.shape[1] else \
+            torch.full((W,), -math.inf, dtype=torch.float64, device=target.device)
+        feasible = torch.as_tensor(ok, device=target.device) & (violation <= FEASIBILITY_TOLERANCE)
+        return Solution(xt, feasible, torch.as_tensor(ok, device=target.device), violation, 0)
+
+    def filter(self, state, action) -> ShieldResult:
+        """The executed next accelerations: each world's QP answer, or its braking step where the QP is infeasible.
+
+        info: `infeasible` (W,) int32 (1 where the world braked because its QP was infeasible)."""
+        dev = self.device
+        q, qd, qdd = (as_warp(x, name, np.float32, dev, self.scene.num_joints)[0]
+                      for x, name in zip(state, ("q", "qd", "qdd")))
+        action = as_warp(action, "action", np.float32, dev, self.scene.num_joints)[0]
+        desired, lo, hi = self.kinematic.next_acceleration_and_bounds(action, q, qd, qdd)
+        brake = self.kinematic.braking_acceleration(q, qd, qdd)
+        problem = self.problem(q, qd, qdd, desired, lo, hi)
+        solution = solve_projection(*problem) if self.solver == "batched" else self._solve_host(*problem)
+        self.last_solution = solution
+        lo32, hi32, des32, brake32 = (wp.to_torch(x) for x in (lo, hi, desired, brake))
+        hi32 = torch.maximum(hi32, lo32)
+        x32 = torch.where(solution.feasible[:, None], solution.x.to(torch.float32), brake32)
+        out = torch.minimum(torch.maximum(x32, lo32), hi32).contiguous()
+        infeasible = (~solution.feasible).to(torch.int32)
+        self._infeasible_total += infeasible.sum()
+        scale = 1e-5 * float(self.scene.limits.acceleration_max.max())
+        adjusted = ((out - des32).abs().amax(dim=1) > scale).to(torch.int32).contiguous()
+        return ShieldResult(action, wp.from_torch(adjusted, dtype=wp.int32), wp.from_torch(out, dtype=wp.float32),
+                            {"infeasible": wp.from_torch(infeasible.contiguous(), dtype=wp.int32)})
