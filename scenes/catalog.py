@@ -17,6 +17,7 @@ from scenes.kinematics import Placement
 
 SCENES_FILE = Path(__file__).resolve().parent / "scenes.toml"
 MOVING_KINDS = ("space", "ball", "human")
+CHECKS = ("self", "static", "moving")  # the pair categories a scene checks (shields and judge alike)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +53,9 @@ class SceneSpec:
     moving: str | None  # None, "space", "ball" or "human"
     human: Placement | None
     thesis: dict
+    # the categories whose pairs are checked: all by default; Table 5.3's simplified space scene checks only
+    # "moving" (scenes.toml `checks`)
+    checks: tuple[str, ...] = CHECKS
 
 
 def _obstacle(name: str, table: dict) -> Box | Floor:
@@ -89,12 +93,15 @@ def scene_spec(name: str) -> SceneSpec:
     robots = tuple(RobotPlacement(r["robot"], r["agent"], Placement(tuple(r["position"]), float(r.get("yaw", 0.0))))
                    for r in s["robots"])
     human = s.get("human")
+    checks = tuple(s.get("checks", CHECKS))
+    if not checks or any(c not in CHECKS for c in checks) or len(set(checks)) != len(checks):
+        raise ValueError(f"{SCENES_FILE}: scene {name!r}: checks must be distinct names of {CHECKS}, got {checks!r}")
     return SceneSpec(
         name=name, description=s["description"], robots=robots,
         static=tuple(_obstacle(o, obstacles[o]) for o in s.get("static", [])),
         static_links=tuple(s["static_links"]) if "static_links" in s else None, moving=moving,
         human=None if human is None else Placement(tuple(human["position"]), float(human.get("yaw", 0.0))),
-        thesis=dict(s.get("thesis", {})))
+        thesis=dict(s.get("thesis", {})), checks=checks)
 
 
 def box_rotation(box: Box) -> np.ndarray:

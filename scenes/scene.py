@@ -150,8 +150,14 @@ def pair_lists(name: str, num_rigid: int) -> tuple[PairLists, dict]:
     sample = np.hstack([rng.uniform(low, high, (collision.PAIR_SAMPLES, len(low))),
                         rng.uniform(h_low, h_high, (collision.PAIR_SAMPLES, len(h_low)))])
     home = np.hstack([np.clip(0.0, low, high), np.clip(0.0, h_low, h_high)])
-    return collision.select_pairs(geo.tree, geo.capsules, list(geo.boxes), list(geo.floors), candidates, home,
-                                  sample)
+    kept, report = collision.select_pairs(geo.tree, geo.capsules, list(geo.boxes), list(geo.floors), candidates,
+                                          home, sample)
+    checks = scene_spec(name).checks  # a scene may leave categories unchecked (Table 5.3's simplified space)
+    cc = np.isin(kept.capsule_capsule_category, [k for k, c in enumerate(CATEGORIES) if c in checks])
+    static = slice(None) if "static" in checks else slice(0)
+    return PairLists(kept.capsule_capsule[cc], kept.capsule_capsule_category[cc], kept.capsule_box[static],
+                     kept.capsule_floor[static], kept.capsule_moving[slice(None) if "moving" in checks else slice(0)]
+                     ), report
 
 
 def _position_range(limits: JointLimits) -> tuple[np.ndarray, np.ndarray]:
