@@ -52,7 +52,7 @@ SHIELDS: dict[str, ShieldEntry] = {
 
 POLICIES = ("random", "scripted_reach", "bang_bang")  # benchmark.agents.make_policy; and "ppo:PATH" (trained)
 TRAINED_POLICY_PREFIX = "ppo:"  # a policy file exported by `shieldbench train` (benchmark.training.policy_file)
-TASKS = ("reach", "velocity", "backup")  # benchmark.envs.tasks
+TASKS = ("reach", "velocity", "backup", "basketball")  # benchmark.envs.tasks
 TARGET_MODES = ("single", "alternating", "simultaneous")
 PENALTIES = (None, "soft", "hard")
 FIDELITIES = ("kinematic", "dynamic")  # scenes.FIDELITIES

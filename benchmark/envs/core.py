@@ -14,7 +14,12 @@ One decision step, in named phases (as Isaac Lab's `DirectRLEnv`):
 
 Observations (W, obs_size): the controlled joints' setpoints normalised to [-1, 1] (position within its range,
 continuous joints as angle / pi; velocity / v_max; acceleration / a_max), then per active target its position
-and its offset from the nearest allowed tip, then the moving obstacles' observation where the scene has them.
+and its offset from the nearest allowed tip, then the moving obstacles' observation where the scene has them,
+then the task's own part s_Ta where it has one (basketball: the hoop, section 5.4).
+
+Actions (W, num_actions): the J joint actions a_Ki, then the task's own components a_Ta (section 5.4;
+`tasks.task_actions`, 0 for reach, velocity and backup, 1 for basketball). The shield sees and filters the J joint
+actions only; a_Ta goes to the task unchanged ("not influenced by the estimated risk").
 
 Targets: "single" (one target, any arm), "alternating" (one target, arms in a fixed order), "simultaneous" (one
 per arm); each is placed where a random collision-free pose would put a tip. Episodes end on a collision of the
@@ -47,6 +52,7 @@ from shields.kinematic import KinematicShield  # the mapping every environment a
 wp.set_module_options({"enable_backward": False})
 
 START_ATTEMPTS = 50  # fresh start poses drawn for a world whose start the shield refuses, before giving up
+COLLISION_TASKS = ("reach", "backup", "basketball")  # tasks whose episodes end on a collision (velocity: never)
 
 
 class BatchedEnv:
@@ -70,7 +76,9 @@ class BatchedEnv:
         self.dt = float(config.dt)
         self.device = scene.device
         self.num_worlds = scene.num_worlds
-        self.num_actions = scene.num_joints
+        self.num_joints = scene.num_joints  # J: the controlled joints, what the shield filters
+        self.num_task_actions = tasks.task_actions(self.task)  # a_Ta (section 5.4), after the J joint actions
+        self.num_actions = self.num_joints + self.num_task_actions
         self.max_episode_steps = int(round(config.episode_seconds / config.dt))
         self.rng = np.random.default_rng(config.seed)
         self.seed = config.seed
@@ -83,9 +91,18 @@ class BatchedEnv:
         self.num_targets = 0 if self.task != "reach" else \
             (self.num_arms if self.targets_mode == "simultaneous" else 1)
         self.reward_terms = tasks.term_names(self.task, self.penalty)
-        self.observation_size = 3 * self.num_actions + 6 * self.num_targets + \
-            (0 if scene.moving is None else scene.moving.observation_size)
-        self.state = EnvState.allocate(self.num_worlds, self.num_actions, self.num_targets, self.num_arms,
+        # the task's own state and phases (basketball: the hoop and the balls, benchmark.envs.basketball)
+        self.task_state = None
+        if self.task == "basketball":
+            from benchmark.envs.basketball import BasketballTask
+
+            if config.bookkeeping == "device":
+                raise ValueError("bookkeeping: the basketball task keeps its books on the host (bookkeeping='host')")
+            self.task_state = BasketballTask(scene, self.dt, config.judge_samples, seed=int(self.rng.integers(2**31)))
+        self.observation_size = 3 * self.num_joints + 6 * self.num_targets + \
+            (0 if scene.moving is None else scene.moving.observation_size) + \
+            (0 if self.task_state is None else self.task_state.observation_size)
+        self.state = EnvState.allocate(self.num_worlds, self.num_joints, self.num_targets, self.num_arms,
                                        len(self.reward_terms), self.device)
         # what moves the human of the human scene, and an optional external action for it (PettingZoo's human)
         self.human = None if scene.human is None else \
@@ -116,7 +133,7 @@ class BatchedEnv:
         self._v_max = f32(np.maximum(lim.velocity_max, -lim.velocity_min) * (1 + 1e-4))
         # the judge's torque limits (EnvConfig.torque_limit_scale x tau_max)
         self._tau_max = f32(lim.torque_max * torque_limit_scale if lim.torque_max is not None
-                            else np.full(self.num_actions, np.inf))
+                            else np.full(self.num_joints, np.inf))
 
     # The setpoints and the targets' goal poses, as agents read them.
     @property
@@ -190,6 +207,7 @@ class BatchedEnv:
     # ------------------------------------------------------------------------------------------------------
     def _shield(self, action) -> ShieldResult:
         action = _as_actions(action, self.num_worlds, self.num_actions, self.device)
+        action = self._split_task_action(action)  # the J joint actions (W, J) go on to the shield
         s = self.state
         if getattr(self.shield, "needs_forecast", False):  # the learned backup: the obstacles' future, as data
             cfg = self.shield.config
@@ -197,6 +215,17 @@ class BatchedEnv:
                                                  cfg.forecast == "deterministic", decision=self._decisions)
         self._decisions += 1
         return self.shield.filter((s.q, s.qd, s.qdd), action)
+
+    def _split_task_action(self, action: wp.array) -> wp.array:
+        """Keep the task's components a_Ta (columns J ..) in `self.task_action` (W, num_task_actions) and return the
+        joint actions (W, J), the only part any shield sees (section 5.4). Without task actions: `action` itself."""
+        if not self.num_task_actions:
+            return action
+        joints = wp.empty((self.num_worlds, self.num_joints), dtype=wp.float32, device=self.device)
+        self.task_action = wp.empty((self.num_worlds, self.num_task_actions), dtype=wp.float32, device=self.device)
+        wp.launch(kernels.split_action_kernel, dim=action.shape, inputs=[action, self.num_joints],
+                  outputs=[joints, self.task_action], device=self.device)
+        return joints
 
     def _simulate(self, decision: ShieldResult) -> dict:
         """Execute the decision: the setpoints along the step, the actual robot's motion along them, the next
@@ -214,11 +243,11 @@ class BatchedEnv:
             self._track_deviation(actual_q, qs)
             judged = actual_q
             if n < sub:
-                judged = wp.empty((W, n, self.num_actions), dtype=wp.float32, device=self.device)
+                judged = wp.empty((W, n, self.num_joints), dtype=wp.float32, device=self.device)
                 wp.launch(kernels.pick_substeps_kernel, dim=judged.shape, inputs=[actual_q, sub // n],
                           outputs=[judged], device=self.device)
             elif n > sub:  # dense judge: linear between the simulated sub-steps
-                judged = wp.empty((W, n, self.num_actions), dtype=wp.float32, device=self.device)
+                judged = wp.empty((W, n, self.num_joints), dtype=wp.float32, device=self.device)
                 wp.launch(kernels.densify_kernel, dim=judged.shape, inputs=[s.actual_q, actual_q, n // sub],
                           outputs=[judged], device=self.device)
             wp.launch(kernels.last_substep_kernel, dim=s.actual_q.shape, inputs=[actual_q], outputs=[s.actual_q],
@@ -229,7 +258,7 @@ class BatchedEnv:
             torque = scene.inverse_dynamics.torques(qs, qds, qdds) if self.measure_torque else None
             applied = torque  # no drives: nothing saturates
         if not self.measure_torque:
-            torque = applied = wp.zeros((W, 0, self.num_actions), dtype=wp.float32, device=self.device)
+            torque = applied = wp.zeros((W, 0, self.num_joints), dtype=wp.float32, device=self.device)
         s.q, s.qd, s.qdd = self.kinematic.step(s.q, s.qd, s.qdd, decision.qdd_next)
         human_q = None
         moving = self._judged_obstacles(n)  # before they move: where they are during this step
@@ -269,7 +298,7 @@ class BatchedEnv:
         terminated = wp.empty(W, dtype=wp.int32, device=self.device)
         truncated = wp.empty(W, dtype=wp.int32, device=self.device)
         wp.launch(kernels.step_stats_kernel, dim=W,
-                  inputs=[dist, int(self.task in ("reach", "backup")), decision.adjusted, sim["torque"], sim["applied"],
+                  inputs=[dist, int(self.task in COLLISION_TASKS), decision.adjusted, sim["torque"], sim["applied"],
                           self._tau_max, s.q, s.qd, self._p_lo, self._p_hi, self._v_max, self.max_episode_steps],
                   outputs=[s.steps, s.closest, s.adjusted_count, s.collided, s.torque_bad, s.saturated, s.kin_bad,
                            terminated, truncated], device=self.device)
@@ -283,11 +312,11 @@ class BatchedEnv:
         reached_by = wp.zeros_like(reached)
         penalty = tasks.PENALTY_CODES[self.penalty]
         if self.task == "reach":
-            end = wp.empty((W, 1, self.num_actions), dtype=wp.float32, device=self.device)
+            end = wp.empty((W, 1, self.num_joints), dtype=wp.float32, device=self.device)
             wp.launch(kernels.pick_substeps_kernel, dim=end.shape, inputs=[sim["judged_q"], sim["samples"]],
                       outputs=[end], device=self.device)
             if self.config.reward_on == "setpoints":  # the new setpoints (equal to the actual pose, kinematic)
-                end = s.q.reshape((W, 1, self.num_actions))
+                end = s.q.reshape((W, 1, self.num_joints))
             tips = self.scene.tip_positions(end).reshape((W, self.num_arms))
             self._tips_now = tips
             wp.launch(tasks.reach_progress_kernel, dim=W,
@@ -297,6 +326,8 @@ class BatchedEnv:
                 wp.launch(tasks.reach_penalty_kernel, dim=W,
                           inputs=[s.q, s.qd, self._p_mid, self._p_scale, self._v_scale, terminated, penalty],
                           outputs=[reward, s.term_sums], device=self.device)
+        elif self.task == "basketball":  # the balls fly, the hoop moves, a new ball leaves the tube
+            self.task_state.step(s.q, s.qd, s.steps, self.task_action, terminated, reward, s.term_sums)
         elif self.task == "backup":
             wp.launch(tasks.backup_reward_kernel, dim=W,
                       inputs=[decision.action, distances.distance, terminated, truncated,
@@ -315,18 +346,24 @@ class BatchedEnv:
                   inputs=[s.q, s.qd, s.qdd, self._p_mid, self._p_scale, self._v_scale, self._a_scale,
                           s.target if self.num_targets else self._no_targets, s.nearest, moving],
                   outputs=[self._obs], device=self.device)
+        if self.task_state is not None:  # s_Ta after the robot's and the moving obstacles' parts
+            self.task_state.observe(self._obs, self.observation_size - self.task_state.observation_size)
         return self._obs
 
     @property
     def observation_layout(self) -> dict:
         """What each observation column means, for checking that a trained policy fits this environment: the
         scene, the controlled joints' names, and the blocks in column order as (name, size)."""
-        J = self.num_actions
+        J = self.num_joints
         blocks = [("q", J), ("qd", J), ("qdd", J)]
         for k in range(self.num_targets):
             blocks += [(f"target{k}", 3), (f"target{k}_offset", 3)]
         if self.scene.moving is not None:
             blocks.append(("moving", self.scene.moving.observation_size))
+        if self.task_state is not None:
+            from benchmark.envs.basketball import OBSERVATION_BLOCKS
+
+            blocks += list(OBSERVATION_BLOCKS)
         return {"scene": self.scene.name, "joints": list(self.scene.limits.names), "task": self.task,
                 "targets": self.targets_mode if self.num_targets else None, "blocks": blocks}
 
@@ -367,6 +404,10 @@ class BatchedEnv:
                                f"poses of world {int(pending[0])}")
         if self.task == "backup":
             self._random_motion(worlds)
+        if self.task_state is not None:
+            mask = np.zeros(self.num_worlds, np.int32)
+            mask[worlds] = 1
+            self.task_state.reset(wp.array(mask, device=self.device))
         self.shield.reset(s.q, s.qd, s.qdd, worlds=worlds)  # checks once more, and raises naming a refused world
         scene.reset_robots(s.q, worlds=worlds)
         s.reached_count[worlds] = 0
@@ -387,8 +428,8 @@ class BatchedEnv:
         pending = np.asarray(worlds, np.int64)
         for _ in range(START_ATTEMPTS * 20):
             n = pending.size
-            qd[pending] = self.rng.uniform(lim.velocity_min, lim.velocity_max, (n, self.num_actions))
-            qdd[pending] = self.rng.uniform(lim.acceleration_min, lim.acceleration_max, (n, self.num_actions))
+            qd[pending] = self.rng.uniform(lim.velocity_min, lim.velocity_max, (n, self.num_joints))
+            qdd[pending] = self.rng.uniform(lim.acceleration_min, lim.acceleration_max, (n, self.num_joints))
             ok = np.asarray(self.kinematic.is_feasible(q[pending], qd[pending], qdd[pending]))
             pending = pending[~ok]
             if pending.size == 0:
@@ -471,9 +512,14 @@ class BatchedEnv:
             x.numpy()[worlds] if worlds.size else np.zeros((0,) + tuple(x.shape[1:])) for x in counters)
         n = steps[worlds].astype(np.float64) if worlds.size else np.zeros(0)
         seconds = n * self.dt
+        reached = s.reached_count[worlds]
+        baskets = np.full(worlds.size, np.nan)
+        if self.task == "basketball":  # the hoop is the target: baskets count as the (one) arm's targets
+            baskets = self.task_state.baskets.numpy()[worlds].astype(np.float64) if worlds.size else baskets
+            reached = baskets[:, None]
         return Episodes(
             world=worlds, seconds=seconds, reward=s.reward_sum[worlds].copy(),
-            targets_per_second_per_arm=s.reached_count[worlds] / seconds[:, None],
+            targets_per_second_per_arm=reached / seconds[:, None], baskets_per_second=baskets / seconds,
             closest_distance=closest.min(axis=1).astype(np.float64),
             closest_per_category=closest.astype(np.float64), adjustment_rate=adjusted / np.maximum(n, 1),
             collided=collided.astype(bool), torque_violation=torque_bad.astype(bool),
@@ -494,6 +540,8 @@ class BatchedEnv:
         if self.scene.moving is not None or self.scene.fidelity != "kinematic":
             raise ValueError(f"{self.scene.name} ({self.scene.fidelity} fidelity): only static scenes under kinematic "
                              "fidelity can be snapshot (moving obstacles and the simulator keep state of their own)")
+        if self.task_state is not None:
+            raise ValueError(f"the {self.task} task keeps state of its own (the hoop, the balls): no snapshot")
         arrays = {}
         for field in dataclasses.fields(self.state):
             value = getattr(self.state, field.name)

@@ -31,6 +31,8 @@ class Episode:
     reward_terms: dict  # term name -> its sum over the episode (benchmark.envs.tasks)
     # m: the largest displacement of a capsule of the actual robot from its setpoints (None: kinematic fidelity)
     tracking_deviation: float | None = None
+    # the basketball task (Table 5.2): baskets scored per second of the episode (None for other tasks)
+    baskets_per_second: float | None = None
 
 
 @dataclasses.dataclass
@@ -56,6 +58,9 @@ class Episodes:
     real_time_ratio: np.ndarray
     reward_terms: dict  # term name -> (n,) sums over each episode
     tracking_deviation: np.ndarray  # m, NaN under kinematic fidelity
+    # the basketball task (Table 5.2): baskets per second of each episode (NaN for other tasks); they are also its
+    # targets_per_second (the hoop is the task's target)
+    baskets_per_second: np.ndarray | None = None
 
     @property
     def targets_per_second(self) -> np.ndarray:
@@ -87,7 +92,9 @@ class Episodes:
             kinematic_violation_rate=float(self.kinematic_violation_rate[i]),
             real_time_ratio=float(self.real_time_ratio[i]),
             reward_terms={k: float(v[i]) for k, v in self.reward_terms.items()},
-            tracking_deviation=None if np.isnan(self.tracking_deviation[i]) else float(self.tracking_deviation[i]))
+            tracking_deviation=None if np.isnan(self.tracking_deviation[i]) else float(self.tracking_deviation[i]),
+            baskets_per_second=None if self.baskets_per_second is None or np.isnan(self.baskets_per_second[i])
+            else float(self.baskets_per_second[i]))
 
     def __iter__(self):
         return (self[i] for i in range(len(self)))

@@ -166,3 +166,15 @@ def step_stats_kernel(dist: wp.array3d(dtype=wp.float32), check_collisions: int,
     if hit == 0 and steps[w] >= max_steps:
         trunc = 1
     truncated[w] = trunc
+
+
+@wp.kernel
+def split_action_kernel(action: wp.array2d(dtype=wp.float32), joints: int, joint_action: wp.array2d(dtype=wp.float32),
+                        task_action: wp.array2d(dtype=wp.float32)):
+    """The policy's action (W, J + A): columns 0 .. J - 1 the joint actions a_Ki (what the shield filters), the rest
+    the task's components a_Ta (section 5.4)."""
+    w, i = wp.tid()
+    if i < joints:
+        joint_action[w, i] = action[w, i]
+    else:
+        task_action[w, i - joints] = action[w, i]

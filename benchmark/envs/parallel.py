@@ -29,6 +29,10 @@ class SceneParallelEnv(ParallelEnv):
         scene_obj = self._env.scene
         self._slices = {"robots": slice(0, scene_obj.num_joints)} if single_agent else \
             {a.name: a.joints for a in scene_obj.agents}
+        # a task's own action components a_Ta (section 5.4; basketball: the ball's exit speed) belong to the robot
+        # whose joints come last: its action is its joints' actions, then a_Ta
+        last = next(a for a, cols in self._slices.items() if cols.stop == scene_obj.num_joints)
+        self._slices[last] = slice(self._slices[last].start, self._env.num_actions)
         self._human = scene_obj.human is not None
         if self._human:
             self._slices["human"] = None

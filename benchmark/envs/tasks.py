@@ -7,6 +7,8 @@
   squared action: the quieter, the better)), `self`, `static`, `moving` (each (min(1, d / d_one))^2 with d the
   distance of that category at the step's end and d_one 0.05 / 0.1 / 0.6 m, weights 1 / 1 / 3) and `bonus` (+15
   at the end of an episode without a collision, -15 on a collision, which ends it); the reference weights.
+- basketball (section 5.5, Table 5.2; benchmark.envs.basketball): `basket` (+1 per basket) and `aim` (per ball that
+  ends, a shaping term for its closest approach to the hoop's centre); a collision ends the episode.
 - the penalty baselines of Table 3.1 (baselines.penalties): "soft" adds `limit_penalty` (reduced beyond 50 % of
   a position or velocity limit) and, for reach, `collision_penalty`; "hard" counts a `violation` (any limit
   exceeded, or, for reach, a collision), which sets the reward to 0 (velocity) or -1 (reach).
@@ -28,6 +30,14 @@ BACKUP_ACTION_WEIGHT = wp.constant(0.4)
 BACKUP_D_ONE = wp.constant(wp.vec3(0.05, 0.1, 0.6))
 BACKUP_WEIGHTS = wp.constant(wp.vec3(1.0, 1.0, 3.0))
 BACKUP_BONUS = wp.constant(15.0)
+# task-specific action components a_Ta (section 5.4) after the J joint actions: the task takes them, the shield never
+# sees them ("The task-specific action component a_Ta is not influenced by the estimated risk")
+TASK_ACTIONS = {"basketball": 1}
+
+
+def task_actions(task: str) -> int:
+    """How many task-specific action components (a_Ta) a task adds to the J joint actions (0 for most)."""
+    return TASK_ACTIONS.get(task, 0)
 
 
 def term_names(task: str, penalty: str | None) -> tuple[str, ...]:
@@ -36,6 +46,10 @@ def term_names(task: str, penalty: str | None) -> tuple[str, ...]:
         if penalty is not None:
             raise ValueError("the backup task has no penalty baselines (its reward already rates collisions)")
         return ("action", "self", "static", "moving", "bonus")
+    if task == "basketball":
+        if penalty is not None:
+            raise ValueError("the basketball task has no penalty baselines")
+        return ("basket", "aim")
     main = "progress" if task == "reach" else "speed"
     if penalty == "soft":
         return (main, "limit_penalty") + (("collision_penalty",) if task == "reach" else ())
