@@ -55,6 +55,12 @@ class Waiting:
     collisions: int
     seconds: float  # observed in total
     without_moving: int  # collisions that involve no moving obstacle (self or static only)
+    decisions: int = 0  # decision steps of the kept worlds
+    adjusted: int = 0  # of them, those where the shield replaced the task action
+
+    @property
+    def adjustment_rate(self) -> float:
+        return self.adjusted / self.decisions if self.decisions else 0.0
 
     @property
     def time_to_collision(self) -> float:
@@ -116,12 +122,16 @@ def waiting_time(scene: str, agent: str, shield: str = "kinematic", shield_optio
     seconds_seen = np.zeros(worlds)
     hit = np.zeros(worlds, bool)
     moving_hit = np.zeros(worlds, bool)
+    decisions = np.zeros(worlds, np.int64)
+    adjusted = np.zeros(worlds, np.int64)
     env.keep_finished = False
     steps = int(round(seconds / env.dt))
     obs = env.observe()
     for i in range(steps):
         obs, _, term, trunc, info = env.step(policy(obs))
         seconds_seen[alive] += env.dt
+        decisions[alive] += 1
+        adjusted[alive] += info["adjusted"].numpy()[alive]
         ended = info["episodes"]
         for k, w in enumerate(ended.world):
             if alive[w]:
@@ -134,7 +144,8 @@ def waiting_time(scene: str, agent: str, shield: str = "kinematic", shield_optio
             break
     kept = keep
     return Waiting(worlds=int(kept.sum()), collisions=int(hit[kept].sum()), seconds=float(seconds_seen[kept].sum()),
-                   without_moving=int((hit & ~moving_hit)[kept].sum()))
+                   without_moving=int((hit & ~moving_hit)[kept].sum()), decisions=int(decisions[kept].sum()),
+                   adjusted=int(adjusted[kept].sum()))
 
 
 def collision_free_share(scene: str, agent: str, episodes: int = 1000, seed: int = 0, device: str = "cpu",

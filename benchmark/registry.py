@@ -13,6 +13,7 @@ from shields.base import ShieldConfig
 from shields.braking import BrakingConfig, BrakingShield
 from shields.kinematic import KinematicOnly
 from shields.learned_backup import LearnedBackupConfig, LearnedBackupShield
+from shields.risk import RiskConfig, RiskShield
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,12 +41,22 @@ def _backup_policy(scene, config) -> dict:
     return {"backup": BackupPolicy(config.policy, scene, inference=config.inference)}
 
 
+def _risk_parts(scene, config) -> dict:
+    """The risk shield's network (benchmark.risk.network) and backup policy (benchmark.agents.backup)."""
+    from benchmark.agents.backup import BackupPolicy
+    from benchmark.risk.network import RiskEstimator
+
+    return {"estimator": RiskEstimator(config.network, scene, config.variant),
+            "backup": BackupPolicy(config.policy, scene)}
+
+
 SHIELDS: dict[str, ShieldEntry] = {
     "none": ShieldEntry(NoShield, ShieldConfig()),
     "kinematic": ShieldEntry(KinematicOnly, ShieldConfig()),
     "qp": ShieldEntry(QPSafetyLayer, QPConfig()),
     "braking": ShieldEntry(BrakingShield, BrakingConfig()),
     "learned_backup": ShieldEntry(LearnedBackupShield, LearnedBackupConfig(), parts=_backup_policy),
+    "risk": ShieldEntry(RiskShield, RiskConfig(), parts=_risk_parts),
     "penalty_soft": ShieldEntry(SoftPenalty, ShieldConfig()),
     "penalty_hard": ShieldEntry(HardPenalty, ShieldConfig()),
 }

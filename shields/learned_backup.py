@@ -111,6 +111,11 @@ class LearnedBackupShield:
         self.kinematic = KinematicShield(scene.limits, self.dt, device=self.device, dtype=np.float32)
         self.forecast = None
 
+    def forecast_request(self) -> tuple[int, int, bool]:
+        """What `forecast` must hold for a decision: (steps, samples per step, deterministic)."""
+        cfg = self.config
+        return cfg.horizon + 1, cfg.samples, cfg.forecast == "deterministic"
+
     def reset(self, q, qd=None, qdd=None, worlds=None):
         pass  # any start within the limits (the environment keeps its sampling margins to every obstacle)
 

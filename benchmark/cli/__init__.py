@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from benchmark.cli import perf, run, scenes, stats, train
+from benchmark.cli import perf, risk, run, scenes, stats, train
 
 app = typer.Typer(add_completion=False, no_args_is_help=False, invoke_without_command=True,
                   help="Benchmark suite for robot safety shields (Newton + Warp). Without a command: the default "
@@ -12,6 +12,7 @@ app = typer.Typer(add_completion=False, no_args_is_help=False, invoke_without_co
                        "random, scripted_reach; 32 episodes of 8 s per row), written to a new folder "
                        "results/suite/<UTC date and time>/ (nothing is deleted), then its leaderboard.")
 app.add_typer(perf.perf_app, name="perf")
+app.add_typer(risk.risk_app, name="risk")
 run.register(app)
 scenes.register(app)
 stats.register(app)

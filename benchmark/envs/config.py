@@ -128,14 +128,22 @@ class EnvConfig:
         if d["human_policy"] == "trained" and scene_spec(self.scene).moving != "human":
             d["human_policy"] = "scripted"  # no human in the scene: the field changes nothing, the hash stays
         d["shield_config"] = dataclasses.asdict(self.resolved_shield_config)
-        if self.shield == "learned_backup":  # the backup policy's file decides the results: its digest, not its name
+        if self.shield in ("learned_backup", "risk"):  # the files decide the results: their digests, not names
             from pathlib import Path
 
             from benchmark.agents.backup import default_policy
             from benchmark.agents.ppo import file_digest
 
-            path = Path(d["shield_config"]["policy"]) if d["shield_config"]["policy"] else default_policy(self.scene)
-            d["shield_config"]["policy_sha1"] = file_digest(path) if path.is_file() else None
+            sc = d["shield_config"]
+            path = Path(sc["policy"]) if sc["policy"] else default_policy(self.scene)
+            sc["policy_sha1"] = file_digest(path) if path.is_file() else None
+            if self.shield == "risk":
+                from benchmark.risk import NETWORK_OF
+                from benchmark.risk.network import default_network
+
+                path = Path(sc["network"]) if sc["network"] else \
+                    default_network(self.scene, NETWORK_OF[sc["variant"]])
+                sc["network_sha1"] = file_digest(path) if path.is_file() else None
         return d
 
     def resume_identity(self) -> dict:

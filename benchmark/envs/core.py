@@ -176,7 +176,8 @@ class BatchedEnv:
         (W, ...) and info with `episodes`, the `Episodes` finished in this step (their worlds are reset,
         and obs is already the new episode's first observation), `adjusted`, `qdd_next`, and what the judge
         checked: `judged_q` (W, n, J), `distances` (scenes.Distances at those poses: per category the minimum and
-        its pair) and `judged_moving` (the rigid moving obstacles' capsules at those times, or None)."""
+        its pair) and `judged_moving` (the rigid moving obstacles' capsules at those times, or None); and
+        `shield_info`, the shield's own extras (e.g. the risk shield's `risk`)."""
         start = time.perf_counter()
         decision = self._shield(action)
         sim = self._simulate(decision)
@@ -187,7 +188,8 @@ class BatchedEnv:
                             self._tips_now if self.task == "reach" else None)
             return self._get_observations(), reward, terminated, truncated, {
                 "episodes": self._no_episodes, "adjusted": decision.adjusted, "qdd_next": decision.qdd_next,
-                "judged_q": sim["judged_q"], "judged_moving": sim["moving"], "distances": distances}
+                "judged_q": sim["judged_q"], "judged_moving": sim["moving"], "distances": distances,
+                "shield_info": decision.info}
         # bookkeeping on the host: new targets, finished episodes, resets
         reward_np, term, trunc = reward.numpy().copy(), terminated.numpy().copy(), truncated.numpy().copy()
         self.state.reward_sum += reward_np
@@ -202,17 +204,17 @@ class BatchedEnv:
         obs = self._get_observations()
         return obs, reward, terminated, truncated, {"episodes": episodes, "adjusted": decision.adjusted,
                                                     "qdd_next": decision.qdd_next, "judged_q": sim["judged_q"],
-                                                    "judged_moving": sim["moving"], "distances": distances}
+                                                    "judged_moving": sim["moving"], "distances": distances,
+                "shield_info": decision.info}
 
     # ------------------------------------------------------------------------------------------------------
     def _shield(self, action) -> ShieldResult:
         action = _as_actions(action, self.num_worlds, self.num_actions, self.device)
         action = self._split_task_action(action)  # the J joint actions (W, J) go on to the shield
         s = self.state
-        if getattr(self.shield, "needs_forecast", False):  # the learned backup: the obstacles' future, as data
-            cfg = self.shield.config
-            self.shield.forecast = make_forecast(self, cfg.horizon + 1, cfg.samples,
-                                                 cfg.forecast == "deterministic", decision=self._decisions)
+        if getattr(self.shield, "needs_forecast", False):  # learned backup, risk: the obstacles' future, as data
+            steps, samples, deterministic = self.shield.forecast_request()
+            self.shield.forecast = make_forecast(self, steps, samples, deterministic, decision=self._decisions)
         self._decisions += 1
         return self.shield.filter((s.q, s.qd, s.qdd), action)
 

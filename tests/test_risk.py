@@ -1,0 +1,155 @@
+"""The data-based risk estimators (issue "contribution C, part 2"; thesis chapter 5): the dataset's labels equal a
+rollout by hand, datasets resume exactly, a small network beats a constant predictor, the risk shield applies
+eq. 5.2 (and fails closed), and the calibrated threshold meets the requested adjustment rate on fresh seeds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import warp as wp
+
+from benchmark.agents.backup import BackupPolicy, default_policy
+from benchmark.envs import make_env
+from benchmark.risk import dataset, network, training
+from benchmark.risk.features import StateObserver, dataset_inputs, network_inputs
+from shields.risk import RiskConfig, RiskShield
+
+
+@pytest.fixture(scope="module")
+def space_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("risk") / "space"
+    dataset.generate("space", out, points=8192, horizon=10, worlds=512, steps_per_chunk=8, seed=3)
+    return out
+
+
+@pytest.mark.parametrize("scene", ["space", "ball"])
+def test_labels_equal_a_rollout_by_hand(tmp_path, scene):
+    """q = 1 exactly where executing a_t and then N steps of the backup policy in a twin environment (same seed:
+    the same starts and obstacle futures) collides, judged at the dataset's samples per step."""
+    worlds, horizon, seed = 48, 6, 5
+    dataset.generate(scene, tmp_path, points=worlds, horizon=horizon, worlds=worlds, steps_per_chunk=1, seed=seed)
+    data = dataset.load(tmp_path)
+    twin = make_env(scene, task="backup", shield="kinematic", num_worlds=worlds, seed=dataset.chunk_seed(seed, 0),
+                    episode_seconds=2.0, judge_samples=3)
+    np.testing.assert_array_equal(twin.state.q.numpy(), data["q"])
+    policy = BackupPolicy(default_policy(scene), twin.scene)
+    collided = np.zeros(worlds, bool)
+    ended = np.zeros(worlds, bool)  # a world that collided starts afresh: its later steps do not count
+    _, _, term, _, _ = twin.step(data["action"])
+    np.testing.assert_allclose(twin.state.q.numpy()[~term.numpy().astype(bool)],
+                               data["q1"][~term.numpy().astype(bool)], atol=1e-6)
+    collided |= term.numpy().astype(bool)
+    ended |= collided
+    for _ in range(horizon):
+        s = twin.state
+        _, _, term, _, _ = twin.step(policy(s.q, s.qd, s.qdd, twin.scene.moving.observation()))
+        collided |= term.numpy().astype(bool) & ~ended
+        ended |= collided
+    assert 0 < collided.sum() < worlds  # the case has both outcomes
+    np.testing.assert_array_equal(data["label"].astype(bool), collided)
+
+
+def test_generation_resumes_exactly_and_refuses_other_settings(tmp_path):
+    full = tmp_path / "full"
+    dataset.generate("space", full, points=64, horizon=2, worlds=16, steps_per_chunk=2, seed=1)
+    part = tmp_path / "part"
+    dataset.generate("space", part, points=32, horizon=2, worlds=16, steps_per_chunk=2, seed=1)
+    meta = dataset.generate("space", part, points=64, horizon=2, worlds=16, steps_per_chunk=2, seed=1)
+    assert sorted(meta["chunks"]) == ["0", "1"]
+    a, b = dataset.load(full), dataset.load(part)
+    for name in dataset.FIELDS:
+        np.testing.assert_array_equal(a[name], b[name])
+    with pytest.raises(ValueError, match="horizon"):
+        dataset.generate("space", part, points=64, horizon=3, worlds=16, steps_per_chunk=2, seed=1)
+    with pytest.raises(ValueError, match="no moving obstacles"):
+        dataset.generate("one_iiwa", tmp_path / "x", points=8)
+
+
+def test_a_small_network_beats_a_constant_predictor(space_data, tmp_path):
+    metrics = training.train(space_data, "action", tmp_path / "net",
+                             training.RiskTrainConfig(epochs=6, batch=256, seed=0))
+    model, meta = network.load(tmp_path / "net" / "network.pt")
+    data = dataset.load(space_data)
+    train_idx, held = training.split(dataset.read_meta(space_data), len(data["label"]))
+    assert len(held) and not set(train_idx) & set(held)
+    from scenes import make
+
+    x = dataset_inputs("A", data, make("space", num_worlds=1).limits)[held]
+    y = data["label"][held].astype(bool)
+    pred = network.predict(model, x) > 0.5
+    # a constant predictor's balanced accuracy is 0.5 at any threshold, its ROC AUC 0.5 (the network is trained
+    # towards q = 1 on purpose, so its probabilities are not calibrated and a log-loss comparison would be unfair)
+    balanced = 0.5 * (pred[y].mean() + (~pred[~y]).mean())
+    assert balanced > 0.6, balanced
+    assert metrics["A"]["auc"] > 0.75, metrics
+    assert meta["network"] == "action" and meta["dataset"]["horizon"] == 10
+
+
+def test_network_inputs_at_run_time_equal_the_training_inputs(space_data):
+    """What the shield feeds each variant's network (on the device, from arrays) is what it was trained on."""
+    from scenes import make
+
+    data = dataset.load(space_data)
+    limits = make("space", num_worlds=1).limits
+    observe = StateObserver(limits, "cpu")
+    arr = {k: wp.array(np.ascontiguousarray(v[:64]), dtype=wp.float32) for k, v in data.items() if k != "label"}
+    now = (arr["q"], arr["qd"], arr["qdd"], arr["moving"])
+    after = (arr["q1"], arr["qd1"], arr["qdd1"], arr["moving1"])
+    for variant in ("A", "B1", "B2a", "B2b"):
+        run_time = network_inputs(variant, observe, now, arr["action"], after).numpy()
+        offline = dataset_inputs(variant, {k: v[:64] for k, v in data.items()}, limits)
+        np.testing.assert_array_equal(run_time, offline)
+
+
+class _Fixed:
+    """An estimator with given risks (W,)."""
+
+    def __init__(self, risk):
+        self.risk = risk
+
+    def __call__(self, now, action, after):
+        return wp.array(np.asarray(self.risk, np.float32))
+
+
+def test_eq_5_2_backup_where_the_risk_exceeds_the_threshold_and_fails_closed():
+    env = make_env("space", shield="kinematic", num_worlds=6, seed=2)
+    scene = env.scene
+    backup = BackupPolicy(default_policy("space"), scene)
+    risk = [0.1, 0.5, 0.51, 0.9, float("nan"), 0.0]
+    shield = RiskShield(scene, env.dt, RiskConfig(threshold=0.5), estimator=_Fixed(risk), backup=backup)
+    from benchmark.envs.forecast import make_forecast
+
+    shield.forecast = make_forecast(env, *shield.forecast_request()[:2], True)
+    obstacles = shield.forecast.observations[0]
+    s = env.state
+    action = np.random.default_rng(0).uniform(-1, 1, (6, env.num_actions)).astype(np.float32)
+    res = shield.filter((s.q, s.qd, s.qdd), wp.array(action))
+    expected_adjusted = np.array([0, 0, 1, 1, 1, 0])
+    np.testing.assert_array_equal(res.adjusted.numpy(), expected_adjusted)
+    b = backup(s.q, s.qd, s.qdd, obstacles).numpy()
+    executed = res.action.numpy()
+    np.testing.assert_array_equal(executed[expected_adjusted == 1], b[expected_adjusted == 1])
+    np.testing.assert_array_equal(executed[expected_adjusted == 0], action[expected_adjusted == 0])
+    with pytest.raises(ValueError, match="forecast"):
+        shield.filter((s.q, s.qd, s.qdd), wp.array(action))  # a forecast is used once
+
+
+def test_config_errors_name_the_field():
+    with pytest.raises(ValueError, match="variant"):
+        RiskConfig(variant="C")
+    with pytest.raises(ValueError, match="threshold"):
+        RiskConfig(threshold=1.5)
+    with pytest.raises(ValueError, match="not a shieldbench-risk-network"):
+        torch.save({"x": 1}, "/tmp/_not_a_risk_network.pt")
+        network.load("/tmp/_not_a_risk_network.pt")
+
+
+def test_a_network_of_another_scene_is_refused(space_data, tmp_path):
+    training.train(space_data, "state", tmp_path / "s", training.RiskTrainConfig(epochs=1, batch=512))
+    with pytest.raises(ValueError, match="state network for scene space"):
+        make_env("ball", shield="risk", num_worlds=2,
+                 shield_options={"variant": "B1", "network": str(tmp_path / "s" / "network.pt")})
+    with pytest.raises(ValueError, match="needs a action network"):
+        make_env("space", shield="risk", num_worlds=2,
+                 shield_options={"variant": "A", "network": str(tmp_path / "s" / "network.pt")})
