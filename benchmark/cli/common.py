@@ -111,25 +111,10 @@ def parse_names(text: str, valid, what: str) -> list[str]:
 
 
 def parse_options(items: list[str], what: str) -> dict:
-    """NAME=VALUE items into a dict: true/false as booleans, integers, floats, anything else as text."""
-    options = {}
-    for item in items:
-        name, sep, text = item.partition("=")
-        name = name.strip()
-        if not sep or not name.isidentifier() or not text.strip():
-            fail(f"{what}: expected NAME=VALUE, got {item!r}")
-        if name in options:
-            fail(f"{what}: {name} given twice")
-        text = text.strip()
-        if text.lower() in ("true", "false"):
-            value = text.lower() == "true"
-        else:
-            try:
-                value = int(text)
-            except ValueError:
-                try:
-                    value = float(text)
-                except ValueError:
-                    value = text
-        options[name] = value
-    return options
+    """NAME=VALUE items into a dict (benchmark.options); a malformed one is `fail`."""
+    from benchmark.options import parse_options as parse
+
+    try:
+        return parse(items, what)
+    except ValueError as err:
+        fail(str(err))

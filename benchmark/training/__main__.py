@@ -15,6 +15,8 @@ def main(argv=None):
     p.add_argument("--task", default="reach")
     p.add_argument("--targets", default="single")
     p.add_argument("--shield", default="braking")
+    p.add_argument("--shield-option", action="append", default=[], metavar="NAME=VALUE",
+                   help="a field of the shield's config (repeatable), e.g. variant=A, threshold=0.31")
     p.add_argument("--worlds", type=int, default=4096)
     p.add_argument("--device", default="cuda")
     p.add_argument("--seed", type=int, default=0)
@@ -39,10 +41,15 @@ def main(argv=None):
     if args.kernel_cache is not None:
         wp.config.kernel_cache_dir = str(args.kernel_cache)
         wp.config.cuda_output = "cubin"
+    from benchmark import registry
     from benchmark.envs import EnvConfig
+    from benchmark.options import parse_options
     from benchmark.training import TrainConfig, train, training_bookkeeping
 
+    options = parse_options(args.shield_option, "--shield-option")
+    shield_config = registry.shield_config(args.shield, **options) if options else None
     cfg = TrainConfig(env=EnvConfig(scene=args.scene, task=args.task, targets=args.targets, shield=args.shield,
+                                    shield_config=shield_config,
                                     num_worlds=args.worlds, device=args.device, seed=args.seed,
                                     fidelity=args.fidelity, reward_on=args.reward_on,
                                     judge_samples=args.judge_samples, dt=args.dt,
@@ -51,8 +58,10 @@ def main(argv=None):
                       iterations=args.iterations)
 
     def progress(done, total, r):
-        extra = f" {r['targets_per_second']:.3f} targets/s collisions {r['collision']:.3f}" \
+        unit = "baskets/s" if args.task == "basketball" else "targets/s"  # a basket is the hoop task's target
+        extra = f" {r['targets_per_second']:.3f} {unit} collisions {r['collision']:.3f}" \
             if "targets_per_second" in r else ""
+        extra += "".join(f" {k.removeprefix('reward/')} {v:.3f}" for k, v in r.items() if k.startswith("reward/"))
         print(f"it {done}/{total} steps {r['env_steps']:.3e} wall {r['wall_clock_s']:.0f} s "
               f"{r['env_steps'] / max(r['wall_clock_s'], 1e-9):.3e} steps/s reward {r['mean_reward']:+.5f}{extra}",
               file=sys.stderr, flush=True)
