@@ -244,117 +244,103 @@ def _solve_projection(target, G, h, lo, hi, mask, tolerance: float, max_iteratio
     lo = lo.to(f64)
     hi = torch.maximum(hi.to(f64), lo)
     W, K, J = G.shape
+    dev = G.device
     if K == 0:  # the box alone: its projection is the clip
         x = torch.minimum(torch.maximum(torch.nan_to_num(c), lo), hi)
         ok = torch.isfinite(c).all(dim=1) & torch.isfinite(lo).all(dim=1) & torch.isfinite(hi).all(dim=1)
-        return Solution(x, ok, ok.clone(), torch.full((W,), -math.inf, dtype=f64, device=G.device), 0)
-    mask = torch.ones((W, K), dtype=torch.bool, device=G.device) if mask is None else mask.to(torch.bool)
+        return Solution(x, ok, ok.clone(), torch.full((W,), -math.inf, dtype=f64, device=dev), 0)
+    mask = torch.ones((W, K), dtype=torch.bool, device=dev) if mask is None else mask.to(torch.bool)
     norm = torch.linalg.vector_norm(G, dim=2)
     degenerate = mask & (norm < 1e-12)  # 0 <= h: always true or never
     hopeless = (degenerate & (h < -tolerance)).any(dim=1)
     live = mask & ~degenerate & torch.isfinite(h) & torch.isfinite(G).all(dim=2)
     bad_input = (mask & ~degenerate & ~live).any(dim=1) | ~torch.isfinite(c).all(dim=1) \
         | ~torch.isfinite(lo).all(dim=1) | ~torch.isfinite(hi).all(dim=1)
-    m = live.to(f64)
-    scale = torch.where(live, norm, torch.ones_like(norm))
-    A = torch.where(live[..., None], G / scale[..., None], torch.zeros_like(G))
-    b = torch.where(live, h / scale, torch.zeros_like(h))
-    c = torch.nan_to_num(c)
-    lo, hi = torch.nan_to_num(lo), torch.nan_to_num(hi)
+    c, lo, hi = torch.nan_to_num(c), torch.nan_to_num(lo), torch.nan_to_num(hi)
     # a box of (almost) no width has no interior: widened by a hair for the iterations, clipped back at the end
     width = torch.clamp(1e-9 * (1.0 + torch.maximum(lo.abs(), hi.abs())), min=1e-12)
     u = torch.maximum(hi, lo + width)
-    x = torch.minimum(torch.maximum(c, lo), u)
-    sG = torch.clamp(b - (A @ x[..., None])[..., 0], min=0.0) + 1.0
-    su, sl = torch.clamp(u - x, min=0.0) + 1.0, torch.clamp(x - lo, min=0.0) + 1.0
-    zG, zu, zl = m.clone(), torch.ones_like(x), torch.ones_like(x)
-    sG = torch.where(live, sG, torch.ones_like(sG))
-    rows = m.sum(dim=1) + 2 * J
+    # all inequalities as A x <= b, A = [G_n; I; -I]: the live rows normalised to unit length, then x <= u and
+    # -x <= -lo (the box blocks applied elementwise, never as matrices)
+    scale = torch.where(live, norm, torch.ones_like(norm))
+    eye = torch.eye(J, dtype=f64, device=dev)
+    Gn = torch.where(live[..., None], G / scale[..., None], torch.zeros_like(G))
+    Gt = Gn.transpose(1, 2)
+    b = torch.cat([torch.where(live, h / scale, torch.zeros_like(h)), u, -lo], dim=1)
+    m = torch.cat([live, torch.ones((W, 2 * J), dtype=torch.bool, device=dev)], dim=1).to(f64)
+
+    def times_a(v):
+        return torch.cat([(Gn @ v[..., None])[..., 0], v, -v], dim=1)
+
+    def times_at(y):
+        return (Gt @ y[:, :K, None])[..., 0] + y[:, K:K + J] - y[:, K + J:]
+    rows = m.sum(dim=1)
     scale_c = 1.0 + c.abs().amax(dim=1)
-    scale_b = 1.0 + torch.maximum(b.abs().amax(dim=1) if K else torch.zeros(W, dtype=f64, device=G.device),
-                                  torch.maximum(lo.abs(), u.abs()).amax(dim=1))
+    scale_b = 1.0 + b.abs().amax(dim=1)
     active = ~(hopeless | bad_input)
     # where the box projection of the target keeps every row, it is the answer (no damper is active): exact
     clipped = torch.minimum(torch.maximum(c, lo), hi)
-    free = ((A @ clipped[..., None])[..., 0] <= b).all(dim=1) & active
+    free = ((Gn @ clipped[..., None])[..., 0] <= b[:, :K]).all(dim=1) & active
     active &= ~free
-    converged = torch.zeros(W, dtype=torch.bool, device=G.device)
-    eye = torch.eye(J, dtype=f64, device=G.device)
-    At = A.transpose(1, 2)
+    converged = torch.zeros(W, dtype=torch.bool, device=dev)
+    x = torch.minimum(torch.maximum(c, lo), u)
+    s = (torch.clamp(b - times_a(x), min=0.0) + 1.0) * m + (1.0 - m)  # masked rows: s = 1, z = 0
+    z = m.clone()
     iterations = 0
     for iterations in range(1, max_iterations + 1):
-        rd = x - c + (At @ zG[..., None])[..., 0] + zu - zl
-        rpG = ((A @ x[..., None])[..., 0] + sG - b) * m
-        rpu, rpl = x + su - u, -x + sl + lo
-        mu = ((sG * zG * m).sum(dim=1) + (su * zu).sum(dim=1) + (sl * zl).sum(dim=1)) / rows
+        rd = x - c + times_at(z)
+        rp = (times_a(x) + s - b) * m
+        mu = (s * z * m).sum(dim=1) / rows
         done = (rd.abs().amax(dim=1) <= CONVERGENCE_TOLERANCE * scale_c) \
-            & (torch.maximum(rpG.abs().amax(dim=1) if K else torch.zeros_like(mu),
-                             torch.maximum(rpu.abs().amax(dim=1), rpl.abs().amax(dim=1)))
-               <= CONVERGENCE_TOLERANCE * scale_b) & (mu <= 1e-3 * CONVERGENCE_TOLERANCE * scale_c * scale_b)
+            & (rp.abs().amax(dim=1) <= CONVERGENCE_TOLERANCE * scale_b) \
+            & (mu <= 1e-3 * CONVERGENCE_TOLERANCE * scale_c * scale_b)
         converged |= done & active
         active &= ~done
         # a certificate of infeasibility (Farkas): duals growing without bound along y >= 0 with A^T y = 0 and
         # b^T y < 0; such a world stops (it is reported infeasible below)
-        z_max = torch.maximum(zG.amax(dim=1), torch.maximum(zu.amax(dim=1), zl.amax(dim=1)))
+        z_max = z.amax(dim=1)
         big = z_max > 1e6 * scale_c
         if bool((big & active).any()):
-            y = torch.where(big, 1.0 / z_max, torch.zeros_like(z_max))[:, None]
-            dual = ((At @ (zG * y)[..., None])[..., 0] + (zu - zl) * y).abs().amax(dim=1)
-            gap = (b * zG * y).sum(dim=1) + (u * zu * y).sum(dim=1) - (lo * zl * y).sum(dim=1)
-            certified = big & (dual <= 1e-6 * scale_c) & (gap < -1e-6 * scale_b)
+            y = z * torch.where(big, 1.0 / z_max, torch.zeros_like(z_max))[:, None]
+            dual = times_at(y).abs().amax(dim=1)
+            certified = big & (dual <= 1e-6 * scale_c) & ((b * y).sum(dim=1) < -1e-6 * scale_b)
             hopeless |= certified & active
             active &= ~certified
         if not bool(active.any()):
             break
-        DG = torch.clamp(zG / sG, max=1e14) * m
-        Du, Dl = torch.clamp(zu / su, max=1e14), torch.clamp(zl / sl, max=1e14)
-        H = eye + At @ (DG[..., None] * A) + torch.diag_embed(Du + Dl)
+        D = torch.clamp(z / s, max=1e14) * m
+        H = eye + Gt @ (D[:, :K, None] * Gn) + torch.diag_embed(D[:, K:K + J] + D[:, K + J:])
         L, info = torch.linalg.cholesky_ex(H)
         active &= info == 0
         L = torch.where((info == 0)[:, None, None], L, eye.expand_as(L))
+        zsafe = torch.where(m > 0, z, torch.ones_like(z))
 
-        def newton(rcG, rcu, rcl):
-            rhs = -rd - (At @ ((DG * rpG - rcG / sG * m)[..., None]))[..., 0] - (Du * rpu - rcu / su) \
-                + (Dl * rpl - rcl / sl)
+        def newton(rc):
+            """The Newton step for complementarity residual rc (the normal equations (I + A^T D A) dx = ...)."""
+            rhs = -rd - times_at(D * rp - rc / s * m)
             dx = torch.cholesky_solve(rhs[..., None], L)[..., 0]
-            dzG = (DG * ((A @ dx[..., None])[..., 0] + rpG) - rcG / sG) * m
-            dzu = Du * (dx + rpu) - rcu / su
-            dzl = Dl * (-dx + rpl) - rcl / sl
-            dsG = -(rcG + sG * dzG) / torch.where(live, zG, torch.ones_like(zG)) * m
-            dsu, dsl = -(rcu + su * dzu) / zu, -(rcl + sl * dzl) / zl
-            return dx, (dsG, dsu, dsl), (dzG, dzu, dzl)
-
-        def longest(v, dv):
-            ratio = torch.where(dv < 0, -v / torch.where(dv < 0, dv, -torch.ones_like(dv)),
-                                torch.full_like(v, math.inf))
-            return ratio.amin(dim=1) if ratio.shape[1] else torch.full((W,), math.inf, dtype=f64, device=G.device)
+            dz = (D * (times_a(dx) + rp) - rc / s) * m
+            ds = -(rc + s * dz) / zsafe * m
+            return dx, ds, dz
 
         def step_length(ds, dz):
-            alpha = torch.ones(W, dtype=f64, device=G.device)
-            for v, dv in zip((sG, su, sl, zG, zu, zl), (*ds, *dz)):
-                alpha = torch.minimum(alpha, longest(v, dv))
-            return alpha
+            ratio = torch.cat([torch.where(ds < 0, -s / torch.where(ds < 0, ds, -torch.ones_like(ds)),
+                                           torch.full_like(s, math.inf)),
+                               torch.where(dz < 0, -z / torch.where(dz < 0, dz, -torch.ones_like(dz)),
+                                           torch.full_like(z, math.inf))], dim=1)
+            return torch.clamp(ratio.amin(dim=1), max=1.0)
 
-        _, ds, dz = newton(sG * zG * m, su * zu, sl * zl)  # the affine (predictor) direction
+        _, ds, dz = newton(s * z * m)  # the affine (predictor) direction
         alpha = step_length(ds, dz)[:, None]
-        mu_aff = (((sG + alpha * ds[0]) * (zG + alpha * dz[0]) * m).sum(dim=1)
-                  + ((su + alpha * ds[1]) * (zu + alpha * dz[1])).sum(dim=1)
-                  + ((sl + alpha * ds[2]) * (zl + alpha * dz[2])).sum(dim=1)) / rows
+        mu_aff = ((s + alpha * ds) * (z + alpha * dz) * m).sum(dim=1) / rows
         sigma = (torch.clamp(mu_aff / torch.clamp(mu, min=1e-300), 0.0, 1.0) ** 3)[:, None]
-        target_mu = sigma * mu[:, None]
-        dx, ds, dz = newton((sG * zG + ds[0] * dz[0] - target_mu) * m, su * zu + ds[1] * dz[1] - target_mu,
-                            sl * zl + ds[2] * dz[2] - target_mu)
-        alpha = (0.99 * step_length(ds, dz)).clamp(max=1.0) * active.to(f64)
-        a = alpha[:, None]
-        x = x + a * dx
-        sG, su, sl = sG + a * ds[0], su + a * ds[1], sl + a * ds[2]
-        zG, zu, zl = zG + a * dz[0], zu + a * dz[1], zl + a * dz[2]
-        sG = torch.where(live, sG, torch.ones_like(sG))
+        dx, ds, dz = newton((s * z + ds * dz - sigma * mu[:, None]) * m)  # the corrector
+        a = (0.99 * step_length(ds, dz) * active.to(f64))[:, None]
+        x, s, z = x + a * dx, s + a * ds, z + a * dz
     x = torch.where(free[:, None], clipped, torch.minimum(torch.maximum(torch.nan_to_num(x), lo), hi))
     converged |= free
-    raw = (G.to(f64) @ x[..., None])[..., 0] - torch.nan_to_num(h, nan=-math.inf)
-    violation = torch.where(mask, raw, torch.full_like(raw, -math.inf)).amax(dim=1) if K else \
-        torch.full((W,), -math.inf, dtype=f64, device=G.device)
+    raw = (G @ x[..., None])[..., 0] - torch.nan_to_num(h, nan=-math.inf)
+    violation = torch.where(mask, raw, torch.full_like(raw, -math.inf)).amax(dim=1)
     feasible = (violation <= tolerance) & ~hopeless & ~bad_input & torch.isfinite(x).all(dim=1)
     return Solution(x, feasible, converged, violation, iterations)
 
