@@ -186,6 +186,48 @@ def perf_learned_backup(
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({"machine": where, "rows": [r.__dict__ for r in rows]}, indent=2) + "\n")
+    if markdown is not None:
+        from benchmark.risk.study import markdown_table_5_4
+
+        markdown.parent.mkdir(parents=True, exist_ok=True)
+        markdown.write_text(markdown_table_5_4([r for r in rows if r.worlds == 1], where))
+
+
+@perf_app.command("risk")
+def perf_risk(
+    scenes: str = typer.Option("space,ball,human", help="comma-separated scenes with moving obstacles"),
+    methods: str = typer.Option("A,B1,B2a,B2b,kinematic,learned_backup",
+                                help="risk variants and peers (kinematic: the mapping only; learned_backup: N = 20)"),
+    worlds: str = typer.Option("1", help="comma-separated world counts"),
+    device: str = typer.Option("cpu", help="Warp and torch device"),
+    seconds: float = typer.Option(1.0, help="minimum timed seconds per row"),
+    out: Path = typer.Option(None, help="also write the figures to this JSON file"),
+    markdown: Path = typer.Option(None, help="also write Table 5.4 beside the thesis (one-world rows) to this file"),
+):
+    """The risk shield's computation time over trajectory time per world (thesis Table 5.4), with peers."""
+    from benchmark import machine
+    from benchmark.perf import risk as perf
+    from benchmark.risk import VARIANTS
+
+    names = [x.strip() for x in methods.split(",") if x.strip()]
+    bad = [x for x in names if x not in (*VARIANTS, *perf.PEERS)]
+    if not names or bad:
+        fail(f"--methods: unknown {', '.join(bad) or 'none given'}; valid: {', '.join((*VARIANTS, *perf.PEERS))}")
+    rows = []
+    for scene in scenes.split(","):
+        check_scene(scene)
+        rows += perf.run(scene, names, parse_ints(worlds), device, seconds)
+    where = machine.describe(device)
+    table = Table(title=f"Risk shield, random task agent: computation time / trajectory time per world\n{where}")
+    for col in ("scene", "method", "worlds", "ms per decision", "real-time ratio per world"):
+        table.add_column(col, justify="right")
+    for r in rows:
+        table.add_row(r.scene, r.method, str(r.worlds), f"{r.seconds_per_decision * 1e3:.3f}",
+                      f"{100 * r.real_time_ratio:.3g} %")
+    console.print(table)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"machine": where, "rows": [r.__dict__ for r in rows]}, indent=2) + "\n")
 
 
 def _horizons(text: str) -> list[int]:
@@ -197,3 +239,41 @@ def _horizons(text: str) -> list[int]:
     if any(v < 0 for v in values):
         raise typer.BadParameter(f"expected integers >= 0, got {text!r}", param_hint="--horizons")
     return values
+
+
+@perf_app.command("qp")
+def perf_qp(
+    scene: str = typer.Option("one_iiwa", help="scene name"),
+    worlds: str = typer.Option("1,64,1024", help="comma-separated world counts"),
+    device: str = typer.Option("cpu", help="Warp and torch device (cpu, cuda, ...)"),
+    solvers: str = typer.Option("batched,daqp", help="comma-separated: batched (the device solver), daqp (the "
+                                                     "per-world host path, the peer)"),
+    repeats: int = typer.Option(3, min=1, help="measurements per row, the solvers in turn (median and range)"),
+    seconds: float = typer.Option(0.5, help="minimum timed seconds per measurement"),
+    out: Path = typer.Option(None, help="also write the figures to this JSON file"),
+):
+    """Decisions per second of the QP safety layer: batched on the device vs per-world daqp, same states."""
+    from benchmark import machine
+    from benchmark.perf import qp as perf
+
+    check_scene(scene)
+    names = [s.strip() for s in solvers.split(",") if s.strip()]
+    if not names or any(s not in ("batched", "daqp", "osqp") for s in names):
+        fail(f"--solvers: expected comma-separated batched, daqp, osqp, got {solvers!r}")
+    rows = perf.run(scene, parse_ints(worlds), device, seconds, repeats, tuple(dict.fromkeys(names)))
+    where = machine.describe(device)
+    table = Table(title=f"QP safety layer, {scene}, random agent's states\n{where}")
+    for col in ("worlds", "solver", "decisions/s", "ms per call", "range (ms)", "active rows", "infeasible",
+                "x daqp"):
+        table.add_column(col, justify="right")
+    peer = {r.worlds: r.decisions_per_s for r in rows if r.solver == "daqp"}
+    for r in rows:
+        table.add_row(str(r.worlds), r.solver, f"{r.decisions_per_s:.3g}", f"{r.seconds_per_call * 1e3:.2f}",
+                      f"{r.seconds_min * 1e3:.2f}-{r.seconds_max * 1e3:.2f}", f"{r.active_rows:.1f}",
+                      f"{r.infeasible_share:.1%}",
+                      f"{r.decisions_per_s / peer[r.worlds]:.2f}" if r.worlds in peer else "-")
+    console.print(table)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"machine": where, "scene": scene, "rows": [r.__dict__ for r in rows]}, indent=2)
+                       + "\n")

@@ -33,6 +33,9 @@ def register(app: typer.Typer):
     app.command("leaderboard")(leaderboard_cmd)
     app.command("plot")(plot_cmd)
     app.callback()(default_suite)
+    from benchmark.cli.qp import qp_sweep_cmd
+
+    app.command("qp-sweep")(qp_sweep_cmd)
 
 
 def run_cmd(
