@@ -48,7 +48,7 @@ import torch
 import warp as wp
 
 from scenes import distance
-from scenes.arrays import as_warp
+from scenes.arrays import as_warp, share_torch_stream
 from scenes.collision import GeometryArrays, place_capsules_kernel
 from scenes.kinematics import JOINT_PRISMATIC, JOINT_REVOLUTE, TreeArrays
 from shields.base import ShieldConfig, ShieldResult, accept_every_start
@@ -417,6 +417,7 @@ class QPSafetyLayer:
         self._samples = 3 if self.moving and scene.human is not None else 1
         self._ee = wp.array(np.array(self.ee_capsules or [0], np.int32), dtype=wp.int32, device=self.device)
         self._human = wp.array(np.array(self.human_capsules or [0], np.int32), dtype=wp.int32, device=self.device)
+        share_torch_stream(self.device)  # on a GPU: torch works on Warp's stream (no host synchronisation)
         self._infeasible_total = torch.zeros((), dtype=torch.int64, device=self._torch_device)
         self.last_solution: Solution | None = None
 
