@@ -6,7 +6,8 @@ Viewers (`newton.viewer`): "viser" (`ViewerViser`, a web viewer at http://HOST:P
 .json or .bin, replayable with Newton's viewers; no extra dependency). Every judged pose of the episode (24 per
 0.1 s step by default) is one frame; the capsules of the closest self and static pair are drawn along their axes,
 coloured by distance (red below the safety distance, orange within 5 cm, green beyond), and the closest distance
-per category and whether the shield replaced the agent's action are logged as scalars in every frame.
+per category and whether the shield replaced the agent's action are logged as scalars in every frame. In the
+basketball task (thesis section 5.5) the hoop's ring and the balls in the air are drawn too.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 import warp as wp
 
 VIEWERS = ("file", "usd", "viser")
+BALL_DRAW_RADIUS = 0.06  # m: the basketball task's balls as drawn (the task treats them as points)
 
 
 @dataclasses.dataclass
@@ -63,7 +65,7 @@ def _colour(d: float, safety: float) -> tuple:
 
 def play(scene: str, shield: str, policy: str, viewer: str = "file", out: Path | None = None, seconds: float = 8.0,
          seed: int = 0, judge_samples: int = 24, shield_config=None, targets: str = "single",
-         realtime: bool = False, port: int = 8080, progress=None) -> PlayResult:
+         realtime: bool = False, port: int = 8080, progress=None, task: str = "reach") -> PlayResult:
     """Run one episode (one world) and show or record every judged pose."""
     import newton
 
@@ -71,7 +73,7 @@ def play(scene: str, shield: str, policy: str, viewer: str = "file", out: Path |
     from benchmark.envs import EnvConfig, make_env
     from scenes.scene import SAFETY_DISTANCE
 
-    env = make_env(EnvConfig(scene=scene, shield=shield, shield_config=shield_config, targets=targets,
+    env = make_env(EnvConfig(scene=scene, task=task, shield=shield, shield_config=shield_config, targets=targets,
                              num_worlds=1, seed=seed, episode_seconds=seconds, judge_samples=judge_samples))
     agent = make_policy(policy, env, seed=seed)
     frames = env.max_episode_steps * judge_samples
@@ -88,6 +90,7 @@ def play(scene: str, shield: str, policy: str, viewer: str = "file", out: Path |
     collided = False
     joint_q = model.joint_q.numpy().copy()
     for step in range(env.max_episode_steps):
+        view = None if env.task_state is None else env.task_state.view()  # the hoop and balls during this step
         obs, _, terminated, _, info = env.step(agent(obs))
         poses = info["judged_q"].numpy()[0]  # (n, J)
         dist = info["distances"].distance.numpy()[0]  # (n, 3)
@@ -117,6 +120,8 @@ def play(scene: str, shield: str, policy: str, viewer: str = "file", out: Path |
                     show.log_scalar(f"closest_{name}_cm", d * 100)
                     closest[name] = min(closest[name], d)
             show.log_scalar("shield_adjusted", int(was_adjusted))
+            if view is not None:
+                _draw_basketball(show, view, env.dt * (i + 1) / poses.shape[0])
             show.end_frame()
             frame += 1
             if realtime:
@@ -129,6 +134,16 @@ def play(scene: str, shield: str, policy: str, viewer: str = "file", out: Path |
     show.close()
     return PlayResult(frames=frame, steps=step + 1, adjusted_steps=adjusted, closest=closest, collided=collided,
                       out=None if out is None else Path(out))
+
+
+def _draw_basketball(show, view, s: float):
+    """The hoop's ring (orange lines) and the balls in the air (points) `s` s into the step."""
+    starts, ends, balls = view.at(s)
+    show.log_lines("hoop", wp.array(starts.astype(np.float32), dtype=wp.vec3),
+                   wp.array(ends.astype(np.float32), dtype=wp.vec3), (1.0, 0.45, 0.0), width=0.015)
+    points = balls if len(balls) else np.zeros((1, 3))
+    show.log_points("balls", wp.array(points.astype(np.float32), dtype=wp.vec3), BALL_DRAW_RADIUS, (0.85, 0.35, 0.1),
+                    hidden=not len(balls))
 
 
 def _pair_capsules(pairs, category: int, k: int) -> list[int]:

@@ -261,3 +261,18 @@ def test_bad_configurations_are_refused():
         make_env("one_iiwa", task="basketball", shield="kinematic", num_worlds=1, bookkeeping="device")
     with pytest.raises(ValueError, match="landing_height"):
         basketball.BasketballSpec(**{**SPEC.__dict__, "landing_height": 5.0})
+
+
+def test_the_drawn_hoop_and_balls_are_where_the_task_has_them():
+    """What `shieldbench play --task basketball` draws: the ring around the hoop's centre, the balls in the air."""
+    env = make_env("space", task="basketball", shield="kinematic", num_worlds=2, seed=0, episode_seconds=100.0)
+    env.step(np.zeros((2, env.num_actions), np.float32))  # one ball leaves the tube
+    view = env.task_state.view(world=1)
+    starts, ends, balls = view.at(0.0)
+    centre = env.task_state.hoop_centres()[1]
+    np.testing.assert_allclose(np.linalg.norm(starts - centre, axis=1), SPEC.ring_radius, rtol=1e-5)
+    np.testing.assert_allclose(starts[1:], ends[:-1])
+    assert balls.shape == (1, 3)
+    np.testing.assert_allclose(balls[0], env.task_state.p0.numpy()[1, 0], atol=1e-6)
+    _, _, later = view.at(0.05)
+    np.testing.assert_allclose(later[0], ref.ball_at(view.p0[0], view.v0[0], 0.05, SPEC.gravity), atol=1e-9)

@@ -199,6 +199,8 @@ def play_cmd(
     shield: str = typer.Option("braking", help="shield"),
     shield_option: list[str] = typer.Option([], "--shield-option", help="NAME=VALUE of the shield's config"),
     targets: str = typer.Option("single", help="single, alternating or simultaneous"),
+    task_name: str = typer.Option("reach", "--task", help="reach, velocity, backup or basketball (draws the hoop and "
+                                                        "balls)"),
     viewer: str = typer.Option("file", help="file (Newton's recording, .json/.bin), usd (.usd file) or viser "
                                             "(live web viewer)"),
     out: Path = typer.Option(None, help="the recording (file, usd; optional for viser: a .viser recording)"),
@@ -219,7 +221,7 @@ def play_cmd(
         with progress_bar() as bar:
             task = bar.add_task(f"play {scene} {shield} {policy}", total=1)
             result = play.play(scene, shield, policy, viewer, out, seconds=seconds, seed=seed, shield_config=config,
-                               targets=targets, realtime=viewer == "viser", port=port,
+                               targets=targets, realtime=viewer == "viser", port=port, task=task_name,
                                progress=lambda k, n: bar.update(task, completed=k, total=n))
     except ValueError as err:
         fail(str(err))

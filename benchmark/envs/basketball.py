@@ -428,12 +428,40 @@ class BasketballTask:
         self.observe(out, 0)
         return out.numpy()[:, :3]
 
-    def balls_at(self, times) -> tuple[np.ndarray, np.ndarray]:
-        """Where the balls in the air will be `times` s from now (host, (W, M, len(times), 3)) and which are in
-        the air (W, M) bool: for drawing."""
-        t = np.asarray(times, np.float64)
-        p0, v0, age = self.p0.numpy().astype(np.float64), self.v0.numpy().astype(np.float64), self.age.numpy()
-        a = age[..., None] + t
-        pos = p0[:, :, None] + v0[:, :, None] * a[..., None]
-        pos[..., 2] -= 0.5 * self.spec.gravity * a ** 2
-        return pos, self.active.numpy() != 0
+    def view(self, world: int = 0) -> TaskView:
+        """The hoop and the balls in the air of one world now, on the host: what a viewer draws during the next
+        step (`TaskView.at(s)`, s in [0, dt] from the step's start)."""
+        return TaskView(spec=self.spec, centre=np.array(self.params.centre), radius=float(self.radius.numpy()[world]),
+                        height=float(self.height.numpy()[world]), omega=float(self.omega.numpy()[world]),
+                        angle=float(self.angle.numpy()[world]), p0=self.p0.numpy()[world].astype(np.float64),
+                        v0=self.v0.numpy()[world].astype(np.float64), age=self.age.numpy()[world].astype(np.float64),
+                        active=self.active.numpy()[world] != 0)
+
+
+@dataclasses.dataclass
+class TaskView:
+    """One world's hoop and balls at a step's start (host arrays), for drawing."""
+
+    spec: BasketballSpec
+    centre: np.ndarray
+    radius: float
+    height: float
+    omega: float
+    angle: float
+    p0: np.ndarray  # (M, 3)
+    v0: np.ndarray
+    age: np.ndarray  # (M,)
+    active: np.ndarray  # (M,) bool
+
+    def at(self, s: float, segments: int = 32) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`s` s into the step: the ring as line segments (starts, ends: (segments, 3)) and the balls in the air
+        (n, 3)."""
+        a = self.angle + self.omega * s
+        c = np.array([self.centre[0] + self.radius * np.cos(a), self.centre[1] + self.radius * np.sin(a),
+                      self.height])
+        phi = np.linspace(0, 2 * np.pi, segments + 1)
+        ring = c + self.spec.ring_radius * np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=1)
+        age = self.age[self.active] + s
+        balls = self.p0[self.active] + self.v0[self.active] * age[:, None]
+        balls[:, 2] -= 0.5 * self.spec.gravity * age ** 2
+        return ring[:-1], ring[1:], balls

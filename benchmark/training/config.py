@@ -12,13 +12,13 @@ from benchmark.envs.config import EnvConfig
 
 def training_bookkeeping(scene: str, choice: str = "auto", task: str = "reach") -> str:
     """Where a training environment's bookkeeping runs (EnvConfig.bookkeeping): "auto" is the device in static
-    scenes (no host read per step, benchmark.envs.device_books) and the host where obstacles move or where the
-    task starts in motion (backup)."""
+    scenes (no host read per step, benchmark.envs.device_books) and the host where obstacles move, where the
+    task starts in motion (backup) or keeps state of its own (basketball: the hoop and the balls)."""
     if choice != "auto":
         return choice
     from scenes.catalog import scene_spec
 
-    return "host" if scene_spec(scene).moving or task == "backup" else "device"
+    return "host" if scene_spec(scene).moving or task in ("backup", "basketball") else "device"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,127 @@
+"""Table 5.2's figures for an agent on the basketball task (thesis section 5.5): baskets scored per second and the
+time until a collision, behind a shield, in the space, ball and human scenes.
+
+Every world runs `seconds` of simulated time; an episode that ends on a collision starts afresh (a new start, a new
+hoop) and the clock goes on, as does one that times out. Baskets per second: all baskets over all observed time;
+time until a collision: all observed time over the number of collisions (an exponential waiting time's estimate
+with censoring, as benchmark/backup_study.py does for Tables 4.7 and 4.8), "> T" where none occurred. The
+starts are random collision-free poses (not filtered by the backup policy's safety as in Table 4.8).
+
+    python -m benchmark.envs.basketball_study --scene space --policy random --shield learned_backup \
+        --worlds 64 --seconds 60
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+
+import numpy as np
+
+THESIS_5_2 = {  # random agent: baskets/s, time until collision; trained agent: the same (Table 5.2, with A)
+    "space": (0.007, "831.5 s", 1.84, "> 20 000 s"),
+    "ball": (0.010, "78.4 s", 1.38, "86.2 s"),
+    "human": (0.008, "1258.1 s", 1.19, "> 20 000 s"),
+}
+
+
+@dataclasses.dataclass
+class Figures:
+    scene: str
+    policy: str
+    shield: str
+    worlds: int
+    seconds: float  # observed in total (all worlds)
+    baskets: int
+    collisions: int
+    adjustment_rate: float  # share of decisions the shield replaced
+    wall_s: float
+
+    @property
+    def baskets_per_second(self) -> float:
+        return self.baskets / self.seconds
+
+    @property
+    def time_until_collision(self) -> float:
+        return self.seconds / self.collisions if self.collisions else float("inf")
+
+    def text(self) -> str:
+        t = f"{self.time_until_collision:.1f} s" if self.collisions else f"> {self.seconds:.0f} s"
+        return (f"{self.scene}: {self.policy} behind {self.shield}: {self.baskets_per_second:.4f} baskets/s "
+                f"({self.baskets} in {self.seconds:.0f} s), time until collision {t} ({self.collisions} collisions), "
+                f"adjustment rate {self.adjustment_rate:.1%}")
+
+
+def measure(scene: str, policy: str = "random", shield: str = "learned_backup", worlds: int = 64,
+            seconds: float = 60.0, seed: int = 0, device: str = "cpu", shield_options: dict | None = None,
+            episode_seconds: float = 8.0, progress=None) -> Figures:
+    """Baskets per second and time until collision of `policy` ("random" or "ppo:PATH") behind `shield`."""
+    from benchmark.agents import make_policy
+    from benchmark.envs import make_env
+
+    env = make_env(scene, task="basketball", shield=shield, num_worlds=worlds, seed=seed, device=device,
+                   episode_seconds=episode_seconds, shield_options=shield_options or None)
+    env.keep_finished = False
+    agent = make_policy(policy, env, seed=seed + 1)
+    steps = int(round(seconds / env.dt))
+    baskets = collisions = 0
+    adjusted = 0.0
+    started = time.perf_counter()
+    obs = env.observe()
+    for i in range(steps):
+        obs, _, _, _, info = env.step(agent(obs))
+        adjusted += float(info["adjusted"].numpy().mean())
+        ended = info["episodes"]
+        if len(ended):
+            baskets += int(np.round(ended.baskets_per_second * ended.seconds).sum())
+            collisions += int(ended.any_collision.sum())
+        if progress is not None:
+            progress(i + 1, steps)
+    baskets += int(env.task_state.baskets.numpy().sum())  # the episodes still running (censored)
+    return Figures(scene=scene, policy=policy, shield=shield, worlds=worlds, seconds=steps * env.dt * worlds,
+                   baskets=baskets, collisions=collisions, adjustment_rate=adjusted / steps,
+                   wall_s=time.perf_counter() - started)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m benchmark.envs.basketball_study")
+    p.add_argument("--scene", action="append", help="space, ball, human (repeatable; default all three)")
+    p.add_argument("--policy", default="random")
+    p.add_argument("--shield", default="learned_backup")
+    p.add_argument("--shield-option", action="append", default=[], help="NAME=VALUE, e.g. forecast=stochastic")
+    p.add_argument("--worlds", type=int, default=64)
+    p.add_argument("--seconds", type=float, default=60.0, help="simulated seconds per world")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--json", default=None, help="append the figures to this JSON-lines file")
+    args = p.parse_args(argv)
+    import warp as wp
+
+    wp.config.quiet = True
+    from benchmark import machine
+
+    options = {}
+    for item in args.shield_option:
+        name, _, value = item.partition("=")
+        options[name] = int(value) if value.lstrip("-").isdigit() else value
+    print(f"machine: {machine.describe(args.device)}", flush=True)
+    for scene in args.scene or list(THESIS_5_2):
+        f = measure(scene, args.policy, args.shield, args.worlds, args.seconds, args.seed, args.device, options)
+        thesis = THESIS_5_2.get(scene)
+        print(f.text() + f"; {f.wall_s:.0f} s wall" + (f"; thesis random {thesis[0]} baskets/s, {thesis[1]}, "
+                                                        f"trained {thesis[2]} baskets/s, {thesis[3]}"
+                                                        if thesis else ""), flush=True)
+        if args.json:
+            with open(args.json, "a") as out:
+                out.write(json.dumps(dataclasses.asdict(f) | {"options": options, "seed": args.seed,
+                                                              "baskets_per_second": f.baskets_per_second,
+                                                              "time_until_collision": f.time_until_collision,
+                                                              "machine": machine.describe(args.device)}) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
