@@ -154,7 +154,8 @@ def thesis_cmd(
     table: str = typer.Option("4.3", help="the thesis table: 3.1 (velocity maximisation: mapping vs penalties), "
                                           "4.3 (trained agents behind the braking shield), 4.4 "
                                           "(ARMAR-6 with and without the shield), 4.5 (torque limits at 60 %), 4.7 "
-                                          "(learned backup policies), 4.8 (with 4.9: the learned-backup shield)"),
+                                          "(learned backup policies), 4.8 (with 4.9: the learned-backup shield), 5.1 "
+                                          "(reaching trained behind the risk shield)"),
     publish: Path = typer.Option(None, help="first copy this finished training run to results/policies/<row>/"),
     device: str = typer.Option("cpu", help="Warp device for the evaluation"),
     worlds: int = typer.Option(300, min=1, help="worlds evaluated in parallel"),
@@ -165,9 +166,20 @@ def thesis_cmd(
     from benchmark import backup_study, thesis
     from benchmark.cli.common import progress_bar
 
-    if table not in thesis.TABLES and table not in backup_study.TABLES:
-        fail(f"--table: {table!r}; tables: {', '.join((*thesis.TABLES, *backup_study.TABLES))}")
+    from benchmark.risk import study as risk_study
+
+    if table not in thesis.TABLES and table not in backup_study.TABLES and table not in risk_study.TABLES:
+        fail(f"--table: {table!r}; tables: {', '.join((*thesis.TABLES, *backup_study.TABLES, *risk_study.TABLES))}")
     check_device(device)
+    if table in risk_study.TABLES:  # the risk shield's study (chapter 5.5)
+        with progress_bar() as bar:
+            task = bar.add_task(f"table {table}", total=1)
+            rows = risk_study.table_5_1(out, device=device,
+                                        progress=lambda done, total: bar.update(task, completed=done, total=total))
+        text = risk_study.markdown_table_5_1(rows)
+        (out / "table_5_1.md").write_text(text)
+        console.print(text, markup=False, highlight=False)
+        return
     if table in backup_study.TABLES:  # the learned backup's study (section 4.6.2)
         with progress_bar() as bar:
             task = bar.add_task(f"table {table}", total=1)

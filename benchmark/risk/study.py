@@ -191,3 +191,153 @@ def markdown_figure_5_3(rows: list[dict]) -> str:
             lines.append(f"- {scene}: " + " > ".join(f"{v} ({s:.2f})" for v, s in order)
                          + (" : as the thesis" if ok else " : differs from the thesis"))
     return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Table 5.1: reaching trained with the risk shield (A and B2b) at the thesis' initial adjustment rates
+
+# (scene, initial rate %) -> thesis figures, A / B2b: random agent target points/s, trained agent target points/s,
+# trained adjustment rate %, trained time until collision s
+THESIS_5_1 = {
+    ("space", 14.0): ((0.004, 0.004), (1.01, 0.94), (9.1, 8.8), (423, 887)),
+    ("space", 16.5): ((0.003, 0.002), (0.93, 0.90), (10.0, 8.8), (428, 1647)),
+    ("ball", 15.0): ((0.004, 0.004), (0.70, 0.71), (18.2, 17.7), (68.5, 68.7)),
+    ("ball", 30.0): ((0.003, 0.003), (0.52, 0.51), (29.4, 31.1), (89.3, 83.0)),
+    ("human", 6.5): ((0.004, 0.003), (0.79, 0.70), (10.0, 12.7), (96, 114)),
+    ("human", 7.5): ((0.003, 0.003), (0.49, 0.63), (16.3, 16.8), (191, 139)),
+}
+TABLE_5_1_VARIANTS = ("A", "B2b")
+POLICIES = Path(__file__).resolve().parents[2] / "results" / "policies"
+
+
+def agent_name(scene: str, variant: str, rate: float, seed: int = 0) -> str:
+    """The committed task agent of a Table 5.1 row: results/policies/<this>/policy.pt."""
+    return f"{scene}-single-risk-{variant}-{rate:g}pct-s{seed}"
+
+
+def thresholds(out: Path, device: str = "cpu", progress=None) -> dict:
+    """q_Th per (scene, variant, rate) of Table 5.1, calibrated once and kept in OUT/risk_thresholds.json (the
+    training commands read them: `python -m benchmark.risk.thresholds`)."""
+    path = Path(out) / "risk_thresholds.json"
+    table = json.loads(path.read_text()) if path.is_file() else {}
+    for (scene, rate) in THESIS_5_1:
+        for variant in TABLE_5_1_VARIANTS:
+            key = f"{scene}/{variant}/{rate:g}"
+            if key in table:
+                continue
+            cal = calibrate(scene, variant, rate / 100, device=device)
+            table[key] = dataclasses.asdict(cal)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
+            if progress is not None:
+                progress(len(table), 2 * len(THESIS_5_1))
+    return table
+
+
+def evaluate_agent(scene: str, agent: str, variant: str, threshold: float, episodes: int = 900,
+                   worlds: int = 300, seed: int = 0, device: str = "cpu") -> dict:
+    """`agent` ("random" or "ppo:PATH") behind the risk shield at q_Th: `episodes` reaching episodes of 8 s
+    (single targets) from random starts: target points/s, adjustment rate, episodes with a collision."""
+    from benchmark.agents import make_policy
+    from benchmark.envs import make_env
+
+    env = make_env(scene, task="reach", shield="risk", num_worlds=worlds, seed=seed, device=device,
+                   shield_options={"variant": variant, "threshold": float(threshold)})
+    policy = make_policy(agent, env, seed=seed + 1)
+    obs = env.observe()
+    done = []
+    while sum(len(e) for e in done) < episodes:
+        obs, _, _, _, info = env.step(policy(obs))
+        if len(info["episodes"]):
+            done.append(info["episodes"])
+    tps = np.concatenate([e.targets_per_second_per_arm.sum(axis=1) for e in done])[:episodes]
+    adj = np.concatenate([e.adjustment_rate for e in done])[:episodes]
+    hit = np.concatenate([e.collided.any(axis=1) for e in done])[:episodes]
+    return {"episodes": int(len(tps)), "targets_per_second": float(tps.mean()), "adjustment_rate": float(adj.mean()),
+            "collision_share": float(hit.mean())}
+
+
+def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int = 900, seconds: float = 120.0,
+              progress=None) -> list[dict]:
+    """Table 5.1's rows: per scene, initial rate and variant (A, B2b) the calibrated q_Th, the random agent's
+    target points/s, and, where its agent is committed (`agent_name`), the trained agent's target points/s and
+    adjustment rate over `episodes` episodes and its time until collision (`benchmark.backup_study.waiting_time`,
+    one episode of up to `seconds` per world from starts where the backup is safe for 3 s). OUT/table_5_1.json."""
+    from benchmark.backup_study import waiting_time
+
+    cal = thresholds(out, device)
+    rows = []
+    keys = [(s, r, v) for (s, r) in THESIS_5_1 for v in TABLE_5_1_VARIANTS]
+    for i, (scene, rate, variant) in enumerate(keys):
+        c = cal[f"{scene}/{variant}/{rate:g}"]
+        row = {"scene": scene, "rate": rate, "variant": variant, "threshold": c["threshold"],
+               "calibrated_rate": c["rate"], "thesis": THESIS_5_1[(scene, rate)],
+               "random": evaluate_agent(scene, "random", variant, c["threshold"], episodes, worlds, device=device)}
+        policy = POLICIES / agent_name(scene, variant, rate) / "policy.pt"
+        if policy.is_file():
+            row["agent"] = str(policy.relative_to(POLICIES.parent.parent))
+            row["trained"] = evaluate_agent(scene, f"ppo:{policy}", variant, c["threshold"], episodes, worlds,
+                                            device=device)
+            w = waiting_time(scene, f"ppo:{policy}", shield="risk",
+                             shield_options={"variant": variant, "threshold": c["threshold"]}, task="reach",
+                             worlds=min(worlds, 64), seconds=seconds, safe_for=3.0, device=device)
+            row["trained"]["wait"] = dataclasses.asdict(w) | {"text": w.text()}
+        rows.append(row)
+        path = Path(out) / "table_5_1.json"
+        path.write_text(json.dumps(rows, indent=1) + "\n")
+        if progress is not None:
+            progress(i + 1, len(keys))
+    return rows
+
+
+def markdown_table_5_1(rows: list[dict]) -> str:
+    lines = ["# Thesis Table 5.1 beside shieldbench", "",
+             "Reaching (one iiwa, single targets) with the risk shield (`shields.risk`, eq. 5.2), variant A (action "
+             "network) or B2b (state network, full forecast), q_Th calibrated so that a random agent's initial "
+             "adjustment rate is the thesis' (`benchmark.risk.study.calibrate`; `results/thesis/"
+             "risk_thresholds.json`). Random agent: 900 episodes of 8 s. Trained agent: the committed "
+             "`results/policies/<scene>-single-risk-<variant>-<rate>pct-s0/`, 900 episodes; time until collision "
+             "from starts where the backup is safe for 3 s. Thesis / ours; regenerate with `shieldbench thesis "
+             "--table 5.1`.", "",
+             "| scene, initial rate | variant | q_Th (rate) | random agent: target points/s | trained: target points/s "
+             "| trained: adjustment rate | trained: time until collision | agent |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        k = TABLE_5_1_VARIANTS.index(r["variant"])
+        t = r["thesis"]
+        tr = r.get("trained")
+        ours_t = f"{tr['targets_per_second']:.2f}" if tr else "-"
+        ours_a = f"{100 * tr['adjustment_rate']:.1f} %" if tr else "-"
+        ours_w = tr["wait"]["text"] if tr else "-"
+        lines.append(f"| {r['scene']}, {r['rate']:g} % | {r['variant']} | {r['threshold']:.4f} "
+                     f"({100 * r['calibrated_rate']:.1f} %) | {t[0][k]} / {r['random']['targets_per_second']:.3f} | "
+                     f"{t[1][k]} / {ours_t} | {t[2][k]} % / {ours_a} | {t[3][k]} s / {ours_w} | "
+                     f"{r.get('agent', 'not trained yet')} |")
+    return "\n".join(lines) + "\n"
+
+
+TABLES = ("5.1",)
+
+
+def markdown_table_5_4(rows, where: str) -> str:
+    """Table 5.4 from `benchmark.perf.risk` rows (one world): ours beside the thesis, per scene and variant."""
+    lines = ["# Thesis Table 5.4 beside shieldbench", "",
+             f"Computation time over trajectory time of a random agent behind the risk shield (the environment's step "
+             f"included), one world. Thesis: one core of an i9-9900K; ours: {where}; `shieldbench perf risk "
+             f"--worlds 1`. The mapping alone (kinematic) and the learned backup at N = 20 (Table 4.10) measured in "
+             f"the same run.", "",
+             "| scene | A | B1 | B2a | B2b | mapping only | learned backup N = 20 |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    by = {(r.scene, r.method): r for r in rows}
+    for scene in SCENES:
+        if not any(k[0] == scene for k in by):
+            continue
+        cells = []
+        for i, v in enumerate(VARIANTS):
+            r = by.get((scene, v))
+            cells.append(f"{THESIS_5_4[scene][i]} % / " + (f"{100 * r.real_time_ratio:.2f} %" if r else "-"))
+        for peer in ("kinematic", "learned_backup"):
+            r = by.get((scene, peer))
+            cells.append(f"{100 * r.real_time_ratio:.2f} %" if r else "-")
+        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
