@@ -186,11 +186,6 @@ def perf_learned_backup(
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({"machine": where, "rows": [r.__dict__ for r in rows]}, indent=2) + "\n")
-    if markdown is not None:
-        from benchmark.risk.study import markdown_table_5_4
-
-        markdown.parent.mkdir(parents=True, exist_ok=True)
-        markdown.write_text(markdown_table_5_4([r for r in rows if r.worlds == 1], where))
 
 
 @perf_app.command("risk")
@@ -228,6 +223,11 @@ def perf_risk(
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({"machine": where, "rows": [r.__dict__ for r in rows]}, indent=2) + "\n")
+    if markdown is not None:
+        from benchmark.risk.study import markdown_table_5_4
+
+        markdown.parent.mkdir(parents=True, exist_ok=True)
+        markdown.write_text(markdown_table_5_4([r for r in rows if r.worlds == 1], where))
 
 
 def _horizons(text: str) -> list[int]:
