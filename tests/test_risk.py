@@ -153,3 +153,16 @@ def test_a_network_of_another_scene_is_refused(space_data, tmp_path):
     with pytest.raises(ValueError, match="needs a action network"):
         make_env("space", shield="risk", num_worlds=2,
                  shield_options={"variant": "A", "network": str(tmp_path / "s" / "network.pt")})
+
+
+def test_the_calibrated_threshold_meets_the_rate_on_fresh_seeds():
+    """Calibrated on seed 0 (32 worlds x 20 decisions), the committed space network's threshold gives a random
+    agent the requested initial adjustment rate within 4 percentage points on two other seeds (64 x 40)."""
+    from benchmark.risk import study
+
+    cal = study.calibrate("space", "A", 0.14, worlds=32, steps=20, seed=0, tolerance=0.01)
+    assert abs(cal.rate - 0.14) <= 0.02, cal.history
+    for seed in (5, 6):
+        rate, risks = study.adjustment_rate("space", "A", cal.threshold, worlds=64, steps=40, seed=seed)
+        assert abs(rate - 0.14) <= 0.04, (seed, rate, cal)
+        assert risks.shape == (64 * 40,) and np.all((risks >= 0) & (risks <= 1))
