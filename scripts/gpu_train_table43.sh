@@ -3,7 +3,8 @@
 # each, 4096 worlds; one process alone leaves most of the GPU idle), for MINUTES per call:
 #   [CONFIGS="scene:targets ..."] bash scripts/gpu_train_table43.sh OUT MINUTES [--resume]
 # after .gpu/pN/install.sh, with .gpu/armar and .gpu_cache carried (see scripts/gpu_session.sh). Each run goes
-# to runs/gpu/<scene>-<targets>-braking-s0 and is copied under OUT; carry runs/gpu to the next call to resume.
+# to runs/gpu/<scene>-<targets>-braking-s0 (scripts/gpu_pack_runs.sh packs them for the trip back); carry runs/gpu
+# to the next call to resume.
 set -u
 OUT=$1
 MINUTES=$2
@@ -37,5 +38,3 @@ nvidia-smi --query-gpu=name,memory.used --format=csv >> "$OUT/gpu.txt" 2>&1
 for c in $CONFIGS; do
   echo "== $c"; tail -n 3 "$OUT/$(name "$c").log"
 done
-mkdir -p "$OUT/runs" && cp -r runs/gpu "$OUT/runs/"
-du -sh "$OUT"
