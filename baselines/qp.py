@@ -21,7 +21,7 @@ action, chapter 3) subject to
 
 Everything runs for all worlds at once on the scene's device: one Warp launch places every link and capsule, one
 computes every pair's closest points, distance and Jacobian row n^T (J_a - J_b) (a walk up the kinematic chain per
-pair; no loop over worlds), and the QPs of all worlds are solved together in torch (sharing memory with Warp).
+pair; no loop over worlds), and one launch solves the QPs of all worlds, a thread per world.
 
 The solver (`solver="batched"`, the default) is a compact primal-dual interior-point method (Mehrotra's predictor-
 corrector) in float64, written here rather than taken from a library: the batched torch QP libraries on PyPI
@@ -29,13 +29,17 @@ corrector) in float64, written here rather than taken from a library: the batche
 per problem on the host) do not fit a projection with a few dozen constraints per world, and proxsuite batches
 on CPU threads only. With the identity Hessian every Newton step is one J x J Cholesky factor per world
 (I + G^T D G + box terms, positive definite by construction), reused for the corrector; the rows are the pairs
-within the influence distance, gathered to the batch's largest count, normalised to unit length. At most
-`MAX_ITERATIONS` steps; converged worlds are frozen. Then every world's answer is clipped into [lo, hi] and
-checked against its own constraints: where some linearised damper is violated by more than
-`FEASIBILITY_TOLERANCE` (in m/s of the distance's rate) the world is infeasible: it is counted (`infeasible` in
-info, `infeasible_total`) and brakes instead, never hidden. The per-world host solvers of qpsolvers stay
-available (`solver="daqp"` or `"osqp"`, the same constraints): daqp is the oracle of the tests and the peer of
-`shieldbench perf qp`.
+within the influence distance, gathered to the batch's largest count, normalised to unit length; where the box
+projection of the target keeps every row, that is the answer. At most `MAX_ITERATIONS` steps (8-20 taken); a
+world stops when its residuals and complementarity are below `CONVERGENCE_TOLERANCE` (relative) or when its duals
+certify infeasibility (Farkas). `solve_projection(..., method="torch")` is the same method in batched torch
+operations (the tests hold the two equal; on a CPU it costs 5-10x the kernel). Then every world's answer is
+clipped into [lo, hi] and checked against its own constraints: where some linearised damper is violated by more
+than `FEASIBILITY_TOLERANCE` (in m/s of the distance's rate) the world is infeasible: it is counted (`infeasible`
+in info, `infeasible_total`) and brakes instead, never hidden. Against daqp (tests/test_qp.py) the minimisers agree
+to 1e-10 on random QPs and to 3e-4 rad/s^2 on the layer's own (degenerate: targets on the box's faces) problems,
+and the infeasible worlds are the same. The per-world host solvers of qpsolvers stay available (`solver="daqp"` or
+`"osqp"`, the same constraints): daqp is the oracle of the tests and the peer of `shieldbench perf qp`.
 """
 
 from __future__ import annotations
@@ -206,6 +210,289 @@ def _rows_kernel(tree: TreeArrays, geo: GeometryArrays, links: wp.array2d(dtype=
 # The batched solver
 # ----------------------------------------------------------------------------------------------------------------
 
+F0 = wp.constant(wp.float64(0.0))
+F1 = wp.constant(wp.float64(1.0))
+BIG = wp.constant(wp.float64(1.0e14))
+INF = wp.constant(wp.float64(1.0e300))
+
+
+@wp.func
+def _a_times(Gn: wp.array3d(dtype=wp.float64), w: int, i: int, K: int, J: int, v: wp.array2d(dtype=wp.float64)):
+    """Row i of A v, A = [G_n; I; -I]."""
+    if i < K:
+        acc = F0
+        for j in range(J):
+            acc += Gn[w, i, j] * v[w, j]
+        return acc
+    if i < K + J:
+        return v[w, i - K]
+    return -v[w, i - K - J]
+
+
+@wp.func
+def _at_times(Gn: wp.array3d(dtype=wp.float64), w: int, j: int, K: int, J: int, y: wp.array2d(dtype=wp.float64)):
+    """Entry j of A^T y."""
+    acc = y[w, K + j] - y[w, K + J + j]
+    for k in range(K):
+        acc += Gn[w, k, j] * y[w, k]
+    return acc
+
+
+@wp.func
+def _newton(Gn: wp.array3d(dtype=wp.float64), w: int, K: int, J: int, L: wp.array3d(dtype=wp.float64),
+            D: wp.array2d(dtype=wp.float64), m: wp.array2d(dtype=wp.float64), s: wp.array2d(dtype=wp.float64),
+            z: wp.array2d(dtype=wp.float64), rd: wp.array2d(dtype=wp.float64), rp: wp.array2d(dtype=wp.float64),
+            rc: wp.array2d(dtype=wp.float64), tmp: wp.array2d(dtype=wp.float64), dx: wp.array2d(dtype=wp.float64),
+            ds: wp.array2d(dtype=wp.float64), dz: wp.array2d(dtype=wp.float64)):
+    """The Newton step for complementarity residual rc: (I + A^T D A) dx = -rd - A^T (D rp - rc / s), then dz and
+    ds (masked rows stay at zero)."""
+    M = K + 2 * J
+    for i in range(M):
+        tmp[w, i] = (D[w, i] * rp[w, i] - rc[w, i] / s[w, i]) * m[w, i]
+    for j in range(J):
+        dx[w, j] = -rd[w, j] - _at_times(Gn, w, j, K, J, tmp)
+    for j in range(J):  # forward substitution L y = rhs
+        acc = dx[w, j]
+        for k in range(j):
+            acc -= L[w, j, k] * dx[w, k]
+        dx[w, j] = acc / L[w, j, j]
+    for jj in range(J):  # backward substitution L^T dx = y
+        j = J - 1 - jj
+        acc = dx[w, j]
+        for k in range(j + 1, J):
+            acc -= L[w, k, j] * dx[w, k]
+        dx[w, j] = acc / L[w, j, j]
+    for i in range(M):
+        if m[w, i] > F0:
+            dz[w, i] = D[w, i] * (_a_times(Gn, w, i, K, J, dx) + rp[w, i]) - rc[w, i] / s[w, i]
+            ds[w, i] = -(rc[w, i] + s[w, i] * dz[w, i]) / z[w, i]
+        else:
+            dz[w, i] = F0
+            ds[w, i] = F0
+
+
+@wp.func
+def _step_length(w: int, M: int, m: wp.array2d(dtype=wp.float64), s: wp.array2d(dtype=wp.float64),
+                 z: wp.array2d(dtype=wp.float64), ds: wp.array2d(dtype=wp.float64), dz: wp.array2d(dtype=wp.float64)):
+    alpha = F1
+    for i in range(M):
+        if m[w, i] > F0:
+            if ds[w, i] < F0:
+                alpha = wp.min(alpha, -s[w, i] / ds[w, i])
+            if dz[w, i] < F0:
+                alpha = wp.min(alpha, -z[w, i] / dz[w, i])
+    return alpha
+
+
+@wp.kernel
+def _ipm_kernel(c: wp.array2d(dtype=wp.float64), G: wp.array3d(dtype=wp.float64), h: wp.array2d(dtype=wp.float64),
+                mask: wp.array2d(dtype=wp.int32), lo: wp.array2d(dtype=wp.float64), hi: wp.array2d(dtype=wp.float64),
+                tolerance: wp.float64, conv: wp.float64, max_iterations: int,
+                Gn: wp.array3d(dtype=wp.float64), b: wp.array2d(dtype=wp.float64), m: wp.array2d(dtype=wp.float64),
+                s: wp.array2d(dtype=wp.float64), z: wp.array2d(dtype=wp.float64), ds: wp.array2d(dtype=wp.float64),
+                dz: wp.array2d(dtype=wp.float64), rp: wp.array2d(dtype=wp.float64), rc: wp.array2d(dtype=wp.float64),
+                D: wp.array2d(dtype=wp.float64), tmp: wp.array2d(dtype=wp.float64), rd: wp.array2d(dtype=wp.float64),
+                dx: wp.array2d(dtype=wp.float64), L: wp.array3d(dtype=wp.float64),
+                x: wp.array2d(dtype=wp.float64), flags: wp.array2d(dtype=wp.int32),
+                violation: wp.array(dtype=wp.float64)):
+    """One world per thread: the interior point of `solve_projection` (same steps, in compiled loops). flags[w]:
+    feasible, converged, iterations."""
+    w = wp.tid()
+    K = G.shape[1]
+    J = G.shape[2]
+    M = K + 2 * J
+    bad = int(0)
+    hopeless = int(0)
+    scale_c = F1
+    for j in range(J):
+        if not (wp.isfinite(c[w, j]) and wp.isfinite(lo[w, j]) and wp.isfinite(hi[w, j])):
+            bad = 1
+        scale_c = wp.max(scale_c, F1 + wp.abs(c[w, j]))
+    rows = F0
+    for k in range(K):
+        norm = F0
+        finite = wp.isfinite(h[w, k])
+        for j in range(J):
+            norm += G[w, k, j] * G[w, k, j]
+            if not wp.isfinite(G[w, k, j]):
+                finite = False
+        norm = wp.sqrt(norm)
+        live = F0
+        if mask[w, k] != 0:
+            if not finite:
+                bad = 1
+            elif norm < wp.float64(1.0e-12):
+                if h[w, k] < -tolerance:
+                    hopeless = 1
+            else:
+                live = F1
+        m[w, k] = live
+        b[w, k] = F0
+        for j in range(J):
+            Gn[w, k, j] = F0
+        if live > F0:
+            b[w, k] = h[w, k] / norm
+            for j in range(J):
+                Gn[w, k, j] = G[w, k, j] / norm
+        rows += live
+    scale_b = F1
+    for j in range(J):
+        low = lo[w, j]
+        u = wp.max(hi[w, j], low)
+        width = wp.max(wp.float64(1.0e-9) * (F1 + wp.max(wp.abs(low), wp.abs(u))), wp.float64(1.0e-12))
+        b[w, K + j] = wp.max(u, low + width)
+        b[w, K + J + j] = -low
+        m[w, K + j] = F1
+        m[w, K + J + j] = F1
+        rows += wp.float64(2.0)
+        x[w, j] = wp.min(wp.max(c[w, j], low), u)  # the box projection of the target
+    for i in range(M):
+        if m[w, i] > F0:
+            scale_b = wp.max(scale_b, F1 + wp.abs(b[w, i]))
+    free = int(1)
+    for k in range(K):
+        if m[w, k] > F0 and _a_times(Gn, w, k, K, J, x) > b[w, k]:
+            free = 0
+    converged = int(0)
+    iterations = int(0)
+    if bad == 0 and hopeless == 0 and free == 0:
+        for j in range(J):  # start: the target clipped into the (widened) box
+            x[w, j] = wp.min(wp.max(c[w, j], lo[w, j]), b[w, K + j])
+        for i in range(M):
+            if m[w, i] > F0:
+                s[w, i] = wp.max(b[w, i] - _a_times(Gn, w, i, K, J, x), F0) + F1
+                z[w, i] = F1
+            else:
+                s[w, i] = F1
+                z[w, i] = F0
+        for it in range(max_iterations):
+            iterations = it + 1
+            worst_d = F0
+            for j in range(J):
+                rd[w, j] = x[w, j] - c[w, j] + _at_times(Gn, w, j, K, J, z)
+                worst_d = wp.max(worst_d, wp.abs(rd[w, j]))
+            worst_p = F0
+            gap = F0
+            z_max = F0
+            for i in range(M):
+                rp[w, i] = (_a_times(Gn, w, i, K, J, x) + s[w, i] - b[w, i]) * m[w, i]
+                worst_p = wp.max(worst_p, wp.abs(rp[w, i]))
+                gap += s[w, i] * z[w, i] * m[w, i]
+                z_max = wp.max(z_max, z[w, i] * m[w, i])
+            mu = gap / rows
+            if worst_d <= conv * scale_c and worst_p <= conv * scale_b and \
+                    mu <= wp.float64(1.0e-3) * conv * scale_c * scale_b:
+                converged = 1
+                break
+            if z_max > wp.float64(1.0e6) * scale_c:  # a certificate of infeasibility (Farkas), see solve_projection
+                for i in range(M):
+                    tmp[w, i] = z[w, i] * m[w, i] / z_max
+                dual = F0
+                for j in range(J):
+                    dual = wp.max(dual, wp.abs(_at_times(Gn, w, j, K, J, tmp)))
+                by = F0
+                for i in range(M):
+                    by += b[w, i] * tmp[w, i]
+                if dual <= wp.float64(1.0e-6) * scale_c and by < wp.float64(-1.0e-6) * scale_b:
+                    hopeless = 1
+                    break
+            for i in range(M):
+                D[w, i] = wp.min(z[w, i] / s[w, i], BIG) * m[w, i]
+            # H = I + G_n^T D G_n + diag(D_upper + D_lower), factored in place (Cholesky, lower triangle)
+            for j in range(J):
+                for l in range(j + 1):
+                    acc = F0
+                    if j == l:
+                        acc = F1 + D[w, K + j] + D[w, K + J + j]
+                    for k in range(K):
+                        acc += Gn[w, k, j] * D[w, k] * Gn[w, k, l]
+                    L[w, j, l] = acc
+            ok = int(1)
+            for j in range(J):
+                for l in range(j + 1):
+                    acc = L[w, j, l]
+                    for k in range(l):
+                        acc -= L[w, j, k] * L[w, l, k]
+                    if j == l:
+                        if not (acc > F0):
+                            ok = 0
+                            acc = F1
+                        L[w, j, j] = wp.sqrt(acc)
+                    else:
+                        L[w, j, l] = acc / L[w, l, l]
+            if ok == 0:
+                break
+            for i in range(M):  # the affine (predictor) direction
+                rc[w, i] = s[w, i] * z[w, i] * m[w, i]
+            _newton(Gn, w, K, J, L, D, m, s, z, rd, rp, rc, tmp, dx, ds, dz)
+            alpha = _step_length(w, M, m, s, z, ds, dz)
+            gap_aff = F0
+            for i in range(M):
+                gap_aff += (s[w, i] + alpha * ds[w, i]) * (z[w, i] + alpha * dz[w, i]) * m[w, i]
+            ratio = wp.min(wp.max(gap_aff / rows / wp.max(mu, wp.float64(1.0e-300)), F0), F1)
+            sigma_mu = ratio * ratio * ratio * mu
+            for i in range(M):  # the corrector
+                rc[w, i] = (s[w, i] * z[w, i] + ds[w, i] * dz[w, i] - sigma_mu) * m[w, i]
+            _newton(Gn, w, K, J, L, D, m, s, z, rd, rp, rc, tmp, dx, ds, dz)
+            alpha = wp.float64(0.99) * _step_length(w, M, m, s, z, ds, dz)
+            for j in range(J):
+                x[w, j] = x[w, j] + alpha * dx[w, j]
+            for i in range(M):
+                if m[w, i] > F0:
+                    s[w, i] = s[w, i] + alpha * ds[w, i]
+                    z[w, i] = z[w, i] + alpha * dz[w, i]
+    else:
+        converged = free * (1 - bad) * (1 - hopeless)
+    # the answer clipped into [lo, hi], checked against every masked row of the original problem
+    finite_x = int(1)
+    for j in range(J):
+        v = x[w, j]
+        if not wp.isfinite(v):
+            v = c[w, j]
+            finite_x = 0
+        x[w, j] = wp.min(wp.max(v, lo[w, j]), wp.max(hi[w, j], lo[w, j]))
+    worst = -INF
+    for k in range(K):
+        if mask[w, k] != 0:
+            acc = -h[w, k]
+            for j in range(J):
+                acc += G[w, k, j] * x[w, j]
+            if not wp.isfinite(acc):
+                acc = INF
+            worst = wp.max(worst, acc)
+    violation[w] = worst
+    feasible = int(0)
+    if worst <= tolerance and bad == 0 and hopeless == 0 and finite_x == 1:
+        feasible = 1
+    flags[w, 0] = feasible
+    flags[w, 1] = converged
+    flags[w, 2] = iterations
+
+
+def _solve_projection_warp(target, G, h, lo, hi, mask, tolerance: float, max_iterations: int) -> Solution:
+    """`solve_projection` as one Warp kernel, a thread per world (torch tensors in and out, shared memory)."""
+    f64 = torch.float64
+    W, K, J = G.shape
+    dev = G.device
+    wp.init()
+    device = wp.device_from_torch(dev)
+    if mask is None:
+        mask = torch.ones((W, K), dtype=torch.bool, device=dev)
+    args = [t.to(f64).contiguous() for t in (target, G, h)] + [mask.to(torch.int32).contiguous()] + \
+        [t.to(f64).contiguous() for t in (lo, hi)]
+    M = K + 2 * J
+    scratch = [torch.empty((W, K, J), dtype=f64, device=dev)] + \
+        [torch.empty((W, M), dtype=f64, device=dev) for _ in range(10)] + \
+        [torch.empty((W, J), dtype=f64, device=dev) for _ in range(2)] + [torch.empty((W, J, J), dtype=f64, device=dev)]
+    x = torch.empty((W, J), dtype=f64, device=dev)
+    flags = torch.empty((W, 3), dtype=torch.int32, device=dev)
+    violation = torch.empty(W, dtype=f64, device=dev)
+    wp.launch(_ipm_kernel, dim=W,
+              inputs=[*(wp.from_torch(t) for t in args), wp.float64(tolerance), wp.float64(CONVERGENCE_TOLERANCE),
+                      int(max_iterations), *(wp.from_torch(t) for t in scratch)],
+              outputs=[wp.from_torch(x), wp.from_torch(flags), wp.from_torch(violation)], device=device)
+    return Solution(x, flags[:, 0] == 1, flags[:, 1] == 1, violation, int(flags[:, 2].max().item()) if W else 0)
+
 @dataclasses.dataclass
 class Solution:
     """The batched solver's answer per world: x (W, J) clipped into [lo, hi], `feasible` (every constraint within
@@ -220,7 +507,7 @@ class Solution:
 
 
 def solve_projection(target, G, h, lo, hi, mask=None, tolerance: float = FEASIBILITY_TOLERANCE,
-                     max_iterations: int = MAX_ITERATIONS) -> Solution:
+                     max_iterations: int = MAX_ITERATIONS, method: str = "warp") -> Solution:
     """min ||x - target||^2 s.t. G x <= h (rows where mask), lo <= x <= hi, for a batch of worlds at once.
 
     target, lo, hi: (W, J); G: (W, K, J); h, mask: (W, K) (torch tensors on one device; computed in float64).
@@ -228,6 +515,10 @@ def solve_projection(target, G, h, lo, hi, mask=None, tolerance: float = FEASIBI
     taken as hi = lo. A world is `feasible` where its answer, clipped into [lo, hi], violates no masked row by more
     than `tolerance` (in the rows' own units). On a CPU it runs on one torch thread (as Warp's CPU kernels do):
     these small batched matrices gain nothing from more, and on a shared CPU spinning threads cost up to 15x."""
+    if method == "warp":
+        return _solve_projection_warp(target, G, h, lo, hi, mask, tolerance, max_iterations)
+    if method != "torch":
+        raise ValueError(f"method: unknown {method!r}; valid: warp, torch")
     if G.device.type != "cpu":
         return _solve_projection(target, G, h, lo, hi, mask, tolerance, max_iterations)
     threads = torch.get_num_threads()

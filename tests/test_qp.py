@@ -56,6 +56,18 @@ def test_batched_solver_equals_daqp_on_random_qps(J, K):
         assert np.all(sol.x[w].numpy() >= lo[w]) and np.all(sol.x[w].numpy() <= hi[w])
 
 
+def test_warp_and_torch_solvers_agree():
+    """The Warp kernel (a thread per world, the layer's solver) and the torch formulation of the same interior
+    point give the same answers and flags."""
+    rng = np.random.default_rng(7)
+    problem = [torch.tensor(x) for x in random_qps(rng, 40, 9, 6, 8)]
+    warp_sol = solve_projection(*problem, method="warp")
+    torch_sol = solve_projection(*problem, method="torch")
+    assert torch.equal(warp_sol.feasible, torch_sol.feasible)
+    np.testing.assert_allclose(warp_sol.x[warp_sol.feasible].numpy(), torch_sol.x[torch_sol.feasible].numpy(),
+                               atol=1e-6)
+
+
 def test_batched_solver_handles_empty_and_degenerate_boxes():
     target = torch.tensor([[5.0, -5.0, 0.3]])
     lo, hi = torch.tensor([[-1.0, 0.0, 0.2]]), torch.tensor([[1.0, 0.0, 0.1]])  # a pinned joint, hi < lo
@@ -66,8 +78,11 @@ def test_batched_solver_handles_empty_and_degenerate_boxes():
     sol = solve_projection(target, G, torch.tensor([[0.5]]), lo, hi)
     assert sol.feasible.all()
     np.testing.assert_allclose(sol.x.numpy(), [[0.5, 0.0, 0.2]], atol=1e-7)
-    nan = solve_projection(target, G, torch.tensor([[float("nan")]]), lo, hi)
-    assert not nan.feasible.any()  # a row that is not a number is never taken as met
+    for method in ("warp", "torch"):
+        nan = solve_projection(target, G, torch.tensor([[float("nan")]]), lo, hi, method=method)
+        assert not nan.feasible.any()  # a row that is not a number is never taken as met
+        pinned = solve_projection(target, G, torch.tensor([[0.5]]), lo, hi, method=method)
+        np.testing.assert_allclose(pinned.x.numpy(), [[0.5, 0.0, 0.2]], atol=1e-7)
 
 
 def _states(scene: str, worlds: int, steps: int, seed: int = 0, **options):
