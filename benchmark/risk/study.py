@@ -23,7 +23,7 @@ import numpy as np
 from benchmark.risk.features import VARIANTS, check_variant
 
 SCENES = ("space", "ball", "human")
-THRESHOLDS = (0.9, 0.7, 0.5, 0.3, 0.15, 0.07, 0.03, 0.01, 0.003)  # Figure 5.3: the sweep of q_Th
+THRESHOLDS = (0.9, 0.7, 0.5, 0.3, 0.15, 0.07, 0.03, 0.01, 0.003, 0.001, 0.0003)  # Figure 5.3: the sweep of q_Th
 # Table 5.1: initial adjustment rates (%) of the thesis' training runs, per scene (A and B2b alike)
 THESIS_RATES = {"space": (14.0, 16.5), "ball": (15.0, 30.0), "human": (6.5, 7.5)}
 # Table 5.4: computation time over trajectory time (%), one world on an i9-9900K core, A / B1 / B2a / B2b
