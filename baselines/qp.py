@@ -206,6 +206,49 @@ def _rows_kernel(tree: TreeArrays, geo: GeometryArrays, links: wp.array2d(dtype=
     out_rate[w, k] = rate
 
 
+@wp.kernel
+def _count_close_kernel(d: wp.array2d(dtype=wp.float32), influence: float, count: wp.array(dtype=wp.int32)):
+    """Rows within the influence distance per world (a distance that is not a number counts: fail closed)."""
+    w = wp.tid()
+    n = int(0)
+    for r in range(d.shape[1]):
+        if d[w, r] < influence or wp.isnan(d[w, r]):
+            n += 1
+    count[w] = n
+
+
+@wp.kernel
+def _assemble_kernel(d: wp.array2d(dtype=wp.float32), grad: wp.array3d(dtype=wp.float32),
+                     rate: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
+                     qdd: wp.array2d(dtype=wp.float32), damping: float, safety: float, influence: float, dt: float,
+                     G: wp.array3d(dtype=wp.float64), h: wp.array2d(dtype=wp.float64),
+                     mask: wp.array2d(dtype=wp.int32)):
+    """Per world, its rows within the influence distance as G a1 <= h (eq. 2.21 with qd_next = qd + (qdd + a1) dt
+    / 2): G = -dt/2 n^T J, h = xi (d - d_s) / (d_i - d_s) + n^T J (qd + dt/2 qdd) - n^T v_o; then unused rows."""
+    w = wp.tid()
+    K = G.shape[1]
+    J = G.shape[2]
+    n = int(0)
+    half = wp.float64(0.5 * dt)
+    for r in range(d.shape[1]):
+        dist = d[w, r]
+        if (dist < influence or wp.isnan(dist)) and n < K:
+            rhs = wp.float64(damping) * (wp.float64(dist) - wp.float64(safety)) / wp.float64(influence - safety) \
+                - wp.float64(rate[w, r])
+            for j in range(J):
+                g = wp.float64(grad[w, r, j])
+                G[w, n, j] = -half * g
+                rhs += g * (wp.float64(qd[w, j]) + half * wp.float64(qdd[w, j]))
+            h[w, n] = rhs
+            mask[w, n] = 1
+            n += 1
+    for k in range(n, K):
+        for j in range(J):
+            G[w, k, j] = wp.float64(0.0)
+        h[w, k] = wp.float64(0.0)
+        mask[w, k] = 0
+
+
 # ----------------------------------------------------------------------------------------------------------------
 # The batched solver
 # ----------------------------------------------------------------------------------------------------------------
@@ -230,16 +273,17 @@ def _a_times(Gn: wp.array3d(dtype=wp.float64), w: int, i: int, K: int, J: int, v
 
 
 @wp.func
-def _at_times(Gn: wp.array3d(dtype=wp.float64), w: int, j: int, K: int, J: int, y: wp.array2d(dtype=wp.float64)):
-    """Entry j of A^T y."""
+def _at_times(Gn: wp.array3d(dtype=wp.float64), w: int, j: int, K: int, J: int, y: wp.array2d(dtype=wp.float64),
+              used: int):
+    """Entry j of A^T y (rows from `used` on are masked: y is zero there)."""
     acc = y[w, K + j] - y[w, K + J + j]
-    for k in range(K):
+    for k in range(used):
         acc += Gn[w, k, j] * y[w, k]
     return acc
 
 
 @wp.func
-def _newton(Gn: wp.array3d(dtype=wp.float64), w: int, K: int, J: int, L: wp.array3d(dtype=wp.float64),
+def _newton(Gn: wp.array3d(dtype=wp.float64), w: int, K: int, J: int, used: int, L: wp.array3d(dtype=wp.float64),
             D: wp.array2d(dtype=wp.float64), m: wp.array2d(dtype=wp.float64), s: wp.array2d(dtype=wp.float64),
             z: wp.array2d(dtype=wp.float64), rd: wp.array2d(dtype=wp.float64), rp: wp.array2d(dtype=wp.float64),
             rc: wp.array2d(dtype=wp.float64), tmp: wp.array2d(dtype=wp.float64), dx: wp.array2d(dtype=wp.float64),
@@ -250,7 +294,7 @@ def _newton(Gn: wp.array3d(dtype=wp.float64), w: int, K: int, J: int, L: wp.arra
     for i in range(M):
         tmp[w, i] = (D[w, i] * rp[w, i] - rc[w, i] / s[w, i]) * m[w, i]
     for j in range(J):
-        dx[w, j] = -rd[w, j] - _at_times(Gn, w, j, K, J, tmp)
+        dx[w, j] = -rd[w, j] - _at_times(Gn, w, j, K, J, tmp, used)
     for j in range(J):  # forward substitution L y = rhs
         acc = dx[w, j]
         for k in range(j):
@@ -301,6 +345,10 @@ def _ipm_kernel(c: wp.array2d(dtype=wp.float64), G: wp.array3d(dtype=wp.float64)
     K = G.shape[1]
     J = G.shape[2]
     M = K + 2 * J
+    used = int(0)  # the rows in use: the masked ones come last (as the layer gathers them)
+    for k in range(K):
+        if mask[w, k] != 0:
+            used = k + 1
     bad = int(0)
     hopeless = int(0)
     scale_c = F1
@@ -369,13 +417,15 @@ def _ipm_kernel(c: wp.array2d(dtype=wp.float64), G: wp.array3d(dtype=wp.float64)
             iterations = it + 1
             worst_d = F0
             for j in range(J):
-                rd[w, j] = x[w, j] - c[w, j] + _at_times(Gn, w, j, K, J, z)
+                rd[w, j] = x[w, j] - c[w, j] + _at_times(Gn, w, j, K, J, z, used)
                 worst_d = wp.max(worst_d, wp.abs(rd[w, j]))
             worst_p = F0
             gap = F0
             z_max = F0
             for i in range(M):
-                rp[w, i] = (_a_times(Gn, w, i, K, J, x) + s[w, i] - b[w, i]) * m[w, i]
+                rp[w, i] = F0
+                if m[w, i] > F0:
+                    rp[w, i] = _a_times(Gn, w, i, K, J, x) + s[w, i] - b[w, i]
                 worst_p = wp.max(worst_p, wp.abs(rp[w, i]))
                 gap += s[w, i] * z[w, i] * m[w, i]
                 z_max = wp.max(z_max, z[w, i] * m[w, i])
@@ -389,7 +439,7 @@ def _ipm_kernel(c: wp.array2d(dtype=wp.float64), G: wp.array3d(dtype=wp.float64)
                     tmp[w, i] = z[w, i] * m[w, i] / z_max
                 dual = F0
                 for j in range(J):
-                    dual = wp.max(dual, wp.abs(_at_times(Gn, w, j, K, J, tmp)))
+                    dual = wp.max(dual, wp.abs(_at_times(Gn, w, j, K, J, tmp, used)))
                 by = F0
                 for i in range(M):
                     by += b[w, i] * tmp[w, i]
@@ -401,12 +451,15 @@ def _ipm_kernel(c: wp.array2d(dtype=wp.float64), G: wp.array3d(dtype=wp.float64)
             # H = I + G_n^T D G_n + diag(D_upper + D_lower), factored in place (Cholesky, lower triangle)
             for j in range(J):
                 for l in range(j + 1):
-                    acc = F0
-                    if j == l:
-                        acc = F1 + D[w, K + j] + D[w, K + J + j]
-                    for k in range(K):
-                        acc += Gn[w, k, j] * D[w, k] * Gn[w, k, l]
-                    L[w, j, l] = acc
+                    L[w, j, l] = F0
+                L[w, j, j] = F1 + D[w, K + j] + D[w, K + J + j]
+            for k in range(K):  # the live rows' outer products (masked rows skipped)
+                dk = D[w, k]
+                if dk > F0:
+                    for j in range(J):
+                        gj = dk * Gn[w, k, j]
+                        for l in range(j + 1):
+                            L[w, j, l] = L[w, j, l] + gj * Gn[w, k, l]
             ok = int(1)
             for j in range(J):
                 for l in range(j + 1):
@@ -424,7 +477,7 @@ def _ipm_kernel(c: wp.array2d(dtype=wp.float64), G: wp.array3d(dtype=wp.float64)
                 break
             for i in range(M):  # the affine (predictor) direction
                 rc[w, i] = s[w, i] * z[w, i] * m[w, i]
-            _newton(Gn, w, K, J, L, D, m, s, z, rd, rp, rc, tmp, dx, ds, dz)
+            _newton(Gn, w, K, J, used, L, D, m, s, z, rd, rp, rc, tmp, dx, ds, dz)
             alpha = _step_length(w, M, m, s, z, ds, dz)
             gap_aff = F0
             for i in range(M):
@@ -433,7 +486,7 @@ def _ipm_kernel(c: wp.array2d(dtype=wp.float64), G: wp.array3d(dtype=wp.float64)
             sigma_mu = ratio * ratio * ratio * mu
             for i in range(M):  # the corrector
                 rc[w, i] = (s[w, i] * z[w, i] + ds[w, i] * dz[w, i] - sigma_mu) * m[w, i]
-            _newton(Gn, w, K, J, L, D, m, s, z, rd, rp, rc, tmp, dx, ds, dz)
+            _newton(Gn, w, K, J, used, L, D, m, s, z, rd, rp, rc, tmp, dx, ds, dz)
             alpha = wp.float64(0.99) * _step_length(w, M, m, s, z, ds, dz)
             for j in range(J):
                 x[w, j] = x[w, j] + alpha * dx[w, j]
@@ -775,21 +828,24 @@ class QPSafetyLayer:
 
     def problem(self, q, qd, qdd, desired, lo, hi):
         """The QPs of all worlds as torch tensors (float64), the arguments of `solve_projection`: target (W, J),
-        G (W, K, J), h (W, K), lo, hi (W, J), mask (W, K), with K the largest number of rows within the influence distance of any world (those rows
-        gathered first)."""
-        d, grad, rate = (wp.to_torch(x).to(torch.float64) for x in self.constraint_rows(q))
-        qd_t, qdd_t = (wp.to_torch(x).to(torch.float64) for x in (qd, qdd))
+        G (W, K, J), h (W, K), lo, hi (W, J), mask (W, K), with K the largest number of rows within the influence
+        distance of any world (each world's such rows first, in row order; gathered by a Warp kernel)."""
+        d, grad, rate = self.constraint_rows(q)
         W, R, J = grad.shape
-        close = (d < self.d_i) | torch.isnan(d)  # a distance that is not a number is never far: fail closed
-        K = int(close.sum(dim=1).max().item()) if R else 0
-        order = torch.argsort((~close).to(torch.int8), dim=1, stable=True)[:, :K]
-        d, rate, mask = (torch.gather(x, 1, order) for x in (d, rate, close))
-        grad = torch.gather(grad, 1, order[..., None].expand(W, K, J))
-        bound = self.xi * (d - self.d_s) / (self.d_i - self.d_s)
-        G = -0.5 * self.dt * grad
-        h = bound + (grad @ (qd_t + 0.5 * self.dt * qdd_t)[..., None])[..., 0] - rate
+        dev = self.device
+        count = wp.zeros(W, dtype=wp.int32, device=dev)
+        if self.num_rows:
+            wp.launch(_count_close_kernel, dim=W, inputs=[d, self.d_i], outputs=[count], device=dev)
+        K = int(wp.to_torch(count).max().item()) if self.num_rows else 0
+        G = torch.empty((W, K, J), dtype=torch.float64, device=self._torch_device)
+        h = torch.empty((W, K), dtype=torch.float64, device=self._torch_device)
+        mask = torch.empty((W, K), dtype=torch.int32, device=self._torch_device)
+        if K:
+            wp.launch(_assemble_kernel, dim=W,
+                      inputs=[d, grad, rate, qd, qdd, self.xi, self.d_s, self.d_i, self.dt],
+                      outputs=[wp.from_torch(G), wp.from_torch(h), wp.from_torch(mask)], device=dev)
         target, lo_t, hi_t = (wp.to_torch(x).to(torch.float64) for x in (desired, lo, hi))
-        return target, G, h, lo_t, hi_t, mask
+        return target, G, h, lo_t, hi_t, mask.to(torch.bool)
 
     def _solve_host(self, target, G, h, lo, hi, mask):
         """The per-world qpsolvers path (daqp, osqp): one small dense QP per world on the host."""
@@ -823,6 +879,16 @@ class QPSafetyLayer:
         """The executed next accelerations: each world's QP answer, or its braking step where the QP is infeasible.
 
         info: `infeasible` (W,) int32 (1 where the world braked because its QP was infeasible)."""
+        if self.device.is_cuda:
+            return self._filter(state, action)
+        threads = torch.get_num_threads()  # small tensors: more threads only spin on a shared CPU
+        torch.set_num_threads(1)
+        try:
+            return self._filter(state, action)
+        finally:
+            torch.set_num_threads(threads)
+
+    def _filter(self, state, action) -> ShieldResult:
         dev = self.device
         q, qd, qdd = (as_warp(x, name, np.float32, dev, self.scene.num_joints)[0]
                       for x, name in zip(state, ("q", "qd", "qdd")))
