@@ -144,17 +144,21 @@ class _Spy:
     """Wraps a shield and records what its filter sees."""
 
     def __init__(self, shield):
-        self.inner, self.seen = shield, []
+        object.__setattr__(self, "inner", shield)
+        object.__setattr__(self, "seen", [])
 
     def __getattr__(self, name):
         return getattr(self.inner, name)
+
+    def __setattr__(self, name, value):  # e.g. the learned backup's forecast, set by the env before each filter
+        setattr(self.inner, name, value)
 
     def filter(self, state, action):
         self.seen.append(np.array(action.numpy() if hasattr(action, "numpy") else action))
         return self.inner.filter(state, action)
 
 
-@pytest.mark.parametrize("shield", ["braking", "kinematic"])
+@pytest.mark.parametrize("shield", ["braking", "kinematic", "learned_backup"])
 def test_the_shield_sees_only_the_joint_actions_and_the_task_action_sets_the_exit_speed(shield):
     env = make_env("space", task="basketball", shield=shield, num_worlds=6, seed=1, episode_seconds=100.0)
     J = env.num_joints
