@@ -703,6 +703,13 @@ class QPConfig(ShieldConfig):
     solver: str = "batched"  # SOLVERS: the batched interior point on the device, or a qpsolvers backend per world
     moving: bool = True  # also constrain the end effectors against the moving obstacles (where the scene has any)
 
+    def __post_init__(self):
+        # 1 and 1.0 are one setting (a config's hash is taken over its fields' JSON: "1" and "1.0" would differ)
+        for name in ("safety_distance", "influence_distance", "damping"):
+            value = getattr(self, name)
+            if isinstance(value, int) and not isinstance(value, bool):
+                object.__setattr__(self, name, float(value))
+
     def validate(self) -> None:
         for name in ("safety_distance", "influence_distance", "damping"):
             value = getattr(self, name)
