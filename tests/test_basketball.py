@@ -280,3 +280,13 @@ def test_the_drawn_hoop_and_balls_are_where_the_task_has_them():
     np.testing.assert_allclose(balls[0], env.task_state.p0.numpy()[1, 0], atol=1e-6)
     _, _, later = view.at(0.05)
     np.testing.assert_allclose(later[0], ref.ball_at(view.p0[0], view.v0[0], 0.05, SPEC.gravity), atol=1e-9)
+
+
+def test_a_leaderboard_row_reports_baskets_as_its_targets_per_second():
+    from benchmark import runner
+
+    cfg = runner.RunConfig.make("space", "kinematic", "random", episodes=4, worlds=4, task="basketball",
+                                episode_seconds=1.0)
+    row = runner.run_row(cfg, seed=0)
+    assert row["task"] == "basketball" and row["episodes"] == 4
+    assert row["targets_per_second"] >= 0 and np.isfinite(row["targets_per_second"])
