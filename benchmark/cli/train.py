@@ -155,7 +155,7 @@ def thesis_cmd(
                                           "4.3 (trained agents behind the braking shield), 4.4 "
                                           "(ARMAR-6 with and without the shield), 4.5 (torque limits at 60 %), 4.7 "
                                           "(learned backup policies), 4.8 (with 4.9: the learned-backup shield), 5.1 "
-                                          "(reaching trained behind the risk shield)"),
+                                          "(reaching trained behind the risk shield), 5.3 (risk shield vs QP layer)"),
     publish: Path = typer.Option(None, help="first copy this finished training run to results/policies/<row>/"),
     device: str = typer.Option("cpu", help="Warp device for the evaluation"),
     worlds: int = typer.Option(300, min=1, help="worlds evaluated in parallel"),
@@ -174,10 +174,11 @@ def thesis_cmd(
     if table in risk_study.TABLES:  # the risk shield's study (chapter 5.5)
         with progress_bar() as bar:
             task = bar.add_task(f"table {table}", total=1)
-            rows = risk_study.table_5_1(out, device=device,
-                                        progress=lambda done, total: bar.update(task, completed=done, total=total))
-        text = risk_study.markdown_table_5_1(rows)
-        (out / "table_5_1.md").write_text(text)
+            run, show = {"5.1": (risk_study.table_5_1, risk_study.markdown_table_5_1),
+                         "5.3": (risk_study.table_5_3, risk_study.markdown_table_5_3)}[table]
+            rows = run(out, device=device, progress=lambda done, total: bar.update(task, completed=done, total=total))
+        text = show(rows)
+        (out / f"table_{table.replace('.', '_')}.md").write_text(text)
         console.print(text, markup=False, highlight=False)
         return
     if table in backup_study.TABLES:  # the learned backup's study (section 4.6.2)

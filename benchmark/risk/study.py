@@ -238,23 +238,8 @@ def evaluate_agent(scene: str, agent: str, variant: str, threshold: float, episo
                    worlds: int = 300, seed: int = 0, device: str = "cpu") -> dict:
     """`agent` ("random" or "ppo:PATH") behind the risk shield at q_Th: `episodes` reaching episodes of 8 s
     (single targets) from random starts: target points/s, adjustment rate, episodes with a collision."""
-    from benchmark.agents import make_policy
-    from benchmark.envs import make_env
-
-    env = make_env(scene, task="reach", shield="risk", num_worlds=worlds, seed=seed, device=device,
-                   shield_options={"variant": variant, "threshold": float(threshold)})
-    policy = make_policy(agent, env, seed=seed + 1)
-    obs = env.observe()
-    done = []
-    while sum(len(e) for e in done) < episodes:
-        obs, _, _, _, info = env.step(policy(obs))
-        if len(info["episodes"]):
-            done.append(info["episodes"])
-    tps = np.concatenate([e.targets_per_second_per_arm.sum(axis=1) for e in done])[:episodes]
-    adj = np.concatenate([e.adjustment_rate for e in done])[:episodes]
-    hit = np.concatenate([e.collided.any(axis=1) for e in done])[:episodes]
-    return {"episodes": int(len(tps)), "targets_per_second": float(tps.mean()), "adjustment_rate": float(adj.mean()),
-            "collision_share": float(hit.mean())}
+    return evaluate_shielded(scene, agent, "risk", {"variant": variant, "threshold": float(threshold)}, episodes,
+                             worlds, seed, device)
 
 
 def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int = 900, seconds: float = 120.0,
@@ -316,7 +301,7 @@ def markdown_table_5_1(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-TABLES = ("5.1",)
+TABLES = ("5.1", "5.3")
 
 
 def markdown_table_5_4(rows, where: str) -> str:
@@ -340,4 +325,89 @@ def markdown_table_5_4(rows, where: str) -> str:
             r = by.get((scene, peer))
             cells.append(f"{100 * r.real_time_ratio:.2f} %" if r else "-")
         lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Table 5.3: the action-based risk estimation (A) against the QP safety layer with moving obstacles, in the
+# simplified space scene (only robot vs moving obstacles checked)
+
+SIMPLIFIED = "space_simplified"
+# thesis Table 5.3: random agent adjustment rate %, time until collision s; trained target points/s, time s
+THESIS_5_3 = {"A": (7.1, 855.2, 0.82, 4325.2), "qp": (12.3, 35.6, 0.70, 2216.6)}
+
+
+def table_5_3(out: Path, device: str = "cpu", worlds: int = 64, seconds: float = 120.0, qp_options=None,
+              rate: float = 0.071, progress=None) -> list[dict]:
+    """The random-agent columns of Table 5.3: A with q_Th calibrated to the thesis' 7.1 % initial adjustment rate
+    (the network and backup policy of the simplified scene: results/risk/space_simplified-action/,
+    results/policies/space_simplified-backup-s0/), and the QP layer (`qp_options`: its config fields; default
+    its registry default) with moving obstacles; the same starts (where the backup is safe for 3 s) for both.
+    Trained agents where committed (results/policies/space_simplified-single-{risk-A,qp}-s0/). OUT/table_5_3.json."""
+    from benchmark.backup_study import waiting_time
+
+    cal = calibrate(SIMPLIFIED, "A", rate, device=device)
+    rows = []
+    methods = (("A", "risk", {"variant": "A", "threshold": cal.threshold}), ("qp", "qp", dict(qp_options or {})))
+    for i, (label, shield, options) in enumerate(methods):
+        w = waiting_time(SIMPLIFIED, "random", shield=shield, shield_options=options or None, task="reach",
+                         worlds=worlds, seconds=seconds, safe_for=3.0, device=device)
+        row = {"method": label, "shield": shield, "options": options, "thesis": THESIS_5_3[label],
+               "random": dataclasses.asdict(w) | {"text": w.text(), "adjustment_rate": w.adjustment_rate}}
+        if label == "A":
+            row["calibration"] = dataclasses.asdict(cal)
+        name = f"{SIMPLIFIED}-single-{'risk-A' if label == 'A' else 'qp'}-s0"
+        policy = POLICIES / name / "policy.pt"
+        if policy.is_file():
+            row["agent"] = str(policy.relative_to(POLICIES.parent.parent))
+            tw = waiting_time(SIMPLIFIED, f"ppo:{policy}", shield=shield, shield_options=options or None,
+                              task="reach", worlds=worlds, seconds=seconds, safe_for=3.0, device=device)
+            row["trained"] = {"wait": dataclasses.asdict(tw) | {"text": tw.text()}, **evaluate_shielded(
+                SIMPLIFIED, f"ppo:{policy}", shield, options, device=device)}
+        rows.append(row)
+        (Path(out) / "table_5_3.json").write_text(json.dumps(rows, indent=1) + "\n")
+        if progress is not None:
+            progress(i + 1, len(methods))
+    return rows
+
+
+def evaluate_shielded(scene: str, agent: str, shield: str, options: dict, episodes: int = 900, worlds: int = 300,
+                      seed: int = 0, device: str = "cpu") -> dict:
+    """Target points/s, adjustment rate and collision share of `agent` behind any shield over `episodes`
+    reaching episodes of 8 s."""
+    from benchmark.agents import make_policy
+    from benchmark.envs import make_env
+
+    env = make_env(scene, task="reach", shield=shield, num_worlds=worlds, seed=seed, device=device,
+                   shield_options=options or None)
+    policy = make_policy(agent, env, seed=seed + 1)
+    obs = env.observe()
+    done = []
+    while sum(len(e) for e in done) < episodes:
+        obs, _, _, _, info = env.step(policy(obs))
+        if len(info["episodes"]):
+            done.append(info["episodes"])
+    tps = np.concatenate([e.targets_per_second_per_arm.sum(axis=1) for e in done])[:episodes]
+    adj = np.concatenate([e.adjustment_rate for e in done])[:episodes]
+    hit = np.concatenate([e.collided.any(axis=1) for e in done])[:episodes]
+    return {"episodes": int(len(tps)), "targets_per_second": float(tps.mean()), "adjustment_rate": float(adj.mean()),
+            "collision_share": float(hit.mean())}
+
+
+def markdown_table_5_3(rows: list[dict]) -> str:
+    lines = ["# Thesis Table 5.3 beside shieldbench", "",
+             "The simplified space scene (`space_simplified`: only the robot against the moving obstacles is checked, "
+             "by shields and judge). A: the risk shield with the action network, q_Th calibrated to the thesis' 7.1 % "
+             "initial adjustment rate of a random agent; QP: the QP safety layer (Pham et al.) with the end effector "
+             "and the obstacles as spheres. Random agent: time until a collision from starts where the backup policy "
+             "is safe for 3 s (the same starts for both), adjustment rate over those episodes. Thesis / ours; "
+             "regenerate with `shieldbench thesis --table 5.3`.", "",
+             "| method | random: adjustment rate | random: time until collision | trained: target points/s | "
+             "trained: time until collision | settings |", "| --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        t, ra, tr = r["thesis"], r["random"], r.get("trained")
+        trained = (f"{t[2]} / {tr['targets_per_second']:.2f} | {t[3]} s / {tr['wait']['text']}" if tr else
+                   f"{t[2]} / not trained yet | {t[3]} s / -")
+        lines.append(f"| {r['method']} | {t[0]} % / {100 * ra['adjustment_rate']:.1f} % | {t[1]} s / {ra['text']} | "
+                     f"{trained} | {r['shield']} {r['options'] or 'defaults'} |")
     return "\n".join(lines) + "\n"
