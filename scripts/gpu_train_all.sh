@@ -13,8 +13,9 @@ nvidia-smi -L > "$LOGS/gpu.txt" 2>&1
 CONFIGS="two_iiwas:alternating three_iiwas:alternating armar6:single armar6:alternating armar6:simultaneous
 armar6:simultaneous:kinematic:dynamic armar6:simultaneous:braking:dynamic" \
   bash scripts/gpu_train_table43.sh "$LOGS/t43" "$MINUTES" $FLAG > "$LOGS/t43.txt" 2>&1 &
-bash scripts/gpu_train_table51.sh "$LOGS/t51" "$MINUTES" $FLAG > "$LOGS/t51.txt" 2>&1 &
+# TABLE51=0 leaves Table 5.1 out (while the risk networks and their thresholds are being made anew)
+[ "${TABLE51:-1}" = 1 ] && bash scripts/gpu_train_table51.sh "$LOGS/t51" "$MINUTES" $FLAG > "$LOGS/t51.txt" 2>&1 &
 wait
 nvidia-smi --query-gpu=name,memory.used --format=csv >> "$LOGS/gpu.txt" 2>&1
-cat "$LOGS/t43.txt" "$LOGS/t51.txt"
+cat "$LOGS/t43.txt" "$LOGS/t51.txt" 2>/dev/null
 bash scripts/gpu_pack_runs.sh "$OUT"
