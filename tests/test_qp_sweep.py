@@ -49,3 +49,25 @@ def test_an_interrupted_sweep_continues(tmp_path, monkeypatch):
     assert len(rows) == 4 and len({qp_sweep._key(r) for r in rows}) == 4
     png = qp_sweep.plot(rows, "one_iiwa", tmp_path / "one_iiwa.png")
     assert png.stat().st_size > 1000
+
+
+def test_cli_perf_qp_and_sweep_input(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from benchmark.cli import app
+
+    cli = CliRunner()
+    out = tmp_path / "qp.json"
+    result = cli.invoke(app, ["perf", "qp", "--worlds", "1,4", "--seconds", "0.05", "--repeats", "1", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    rows = json.loads(out.read_text())["rows"]
+    assert {(r["worlds"], r["solver"]) for r in rows} == {(1, "batched"), (1, "daqp"), (4, "batched"), (4, "daqp")}
+    assert all(r["decisions_per_s"] > 0 for r in rows)
+    bad = cli.invoke(app, ["qp-sweep", "--scene", "nowhere"])
+    assert bad.exit_code == 2 and "unknown scene" in bad.output
+    bad = cli.invoke(app, ["qp-sweep", "--scene", "one_iiwa", "--dampings", "x", "--out", str(tmp_path)])
+    assert bad.exit_code == 2 and "--dampings" in bad.output
+    bad = cli.invoke(app, ["perf", "qp", "--solvers", "magic"])
+    assert bad.exit_code == 2 and "--solvers" in bad.output
