@@ -396,6 +396,32 @@ def kernels_for(scalar):
             hi = anchor
         return lo, hi, safe
 
+    @wp.func
+    def map_action(m: scalar, p: scalar, v: scalar, a: scalar, q: Joint):
+        """Eq. 3.5 for one joint: action m in [-1, 1] (clipped; NaN brakes) -> (next acceleration, lo, hi, status
+        code), the bounds computed in place. The body of `map_action_kernel`, also used by the learned-backup
+        shield's fused rollout (`shields.learned_backup`)."""
+        lo, hi, safe = acceleration_bounds(p, v, a, q)
+        code = wp.int32(STATUS_OK)
+        if not safe:
+            code = wp.int32(STATUS_UNSAFE_STATE)
+        a1 = ZERO
+        if wp.isnan(m):
+            # never execute an unchecked action: brake instead
+            a1 = wp.clamp(brake_acceleration(v, a, q), lo, hi)
+            code = wp.int32(STATUS_NAN_ACTION)
+        else:
+            a1 = lo + HALF * (ONE + wp.clamp(m, -ONE, ONE)) * (hi - lo)
+        return a1, lo, hi, code
+
+    @wp.func
+    def substep(p: scalar, v: scalar, a: scalar, a1: scalar, dt: scalar, k: int, n: int):
+        """(p, v, a) at t = dt (k + 1) / n of the constant-jerk step from (p, v, a) to the acceleration a1 (the body
+        of `interpolate_kernel`, also used by the learned-backup shield's fused rollout)."""
+        jerk = (a1 - a) / dt
+        t = dt * scalar(k + 1) / scalar(n)
+        return position_at(p, v, a, jerk, t), v + a * t + HALF * jerk * t * t, a + jerk * t
+
     # ---------------------------------------------------------------------------------------------------------
     # Kernels over (worlds, joints). The three that search or simulate braking trajectories are launched over
     # (joints, worlds): neighbouring GPU threads then share one joint's limits and behave more alike (fewer
@@ -426,23 +452,10 @@ def kernels_for(scalar):
                           lo_out: wp.array2d(dtype=scalar), hi_out: wp.array2d(dtype=scalar)):
         """Eq. 3.5 with the bounds computed in place: action in [-1, 1] -> next acceleration (and the bounds)."""
         j, w = wp.tid()
-        p = qpos[w, j]
-        v = qvel[w, j]
-        a = qacc[w, j]
-        lo, hi, safe = acceleration_bounds(p, v, a, joints[j])
+        a1, lo, hi, code = map_action(action[w, j], qpos[w, j], qvel[w, j], qacc[w, j], joints[j])
         lo_out[w, j] = lo
         hi_out[w, j] = hi
-        m = action[w, j]
-        code = wp.int32(STATUS_OK)
-        if not safe:
-            code = wp.int32(STATUS_UNSAFE_STATE)
-        if wp.isnan(m):
-            # never execute an unchecked action: brake instead
-            qacc_next[w, j] = wp.clamp(brake_acceleration(v, a, joints[j]), lo, hi)
-            code = wp.int32(STATUS_NAN_ACTION)
-        else:
-            m = wp.clamp(m, -ONE, ONE)
-            qacc_next[w, j] = lo + HALF * (ONE + m) * (hi - lo)
+        qacc_next[w, j] = a1
         status[w, j] = code
 
     @wp.kernel
@@ -473,14 +486,10 @@ def kernels_for(scalar):
                            qacc_out: wp.array3d(dtype=scalar)):
         """Setpoints at t = dt k / n, k = 1..n, of the constant-jerk step (output shape (W, n, J))."""
         w, k, j = wp.tid()
-        p = qpos[w, j]
-        v = qvel[w, j]
-        a = qacc[w, j]
-        jerk = (qacc_next[w, j] - a) / dt
-        t = dt * scalar(k + 1) / scalar(n)
-        qpos_out[w, k, j] = position_at(p, v, a, jerk, t)
-        qvel_out[w, k, j] = v + a * t + HALF * jerk * t * t
-        qacc_out[w, k, j] = a + jerk * t
+        pk, vk, ak = substep(qpos[w, j], qvel[w, j], qacc[w, j], qacc_next[w, j], dt, k, n)
+        qpos_out[w, k, j] = pk
+        qvel_out[w, k, j] = vk
+        qacc_out[w, k, j] = ak
 
     @wp.kernel
     def violation_kernel(qpos: wp.array2d(dtype=scalar), qvel: wp.array2d(dtype=scalar),
