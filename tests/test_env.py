@@ -120,7 +120,7 @@ def test_velocity_task_and_penalties():
 
 
 def test_unknown_names_list_the_valid_ones():
-    with pytest.raises(ValueError, match="unknown shield 'magic'; valid shields: none, kinematic, qp, braking, learned_backup, penalty_soft, penalty_hard"):
+    with pytest.raises(ValueError, match="unknown shield 'magic'; valid shields: none, kinematic, qp, braking, learned_backup, risk, penalty_soft, penalty_hard"):
         make_env("one_iiwa", shield="magic")
     with pytest.raises(ValueError, match="unknown task 'dance'"):
         make_env("one_iiwa", task="dance")

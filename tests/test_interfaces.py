@@ -16,9 +16,9 @@ from shields.braking import BrakingConfig, Reason
 
 @pytest.mark.parametrize("name", list(registry.SHIELDS))
 def test_every_shield_implements_the_interface(name):
-    # the learned backup needs moving obstacles (its committed backup policy is the space scene's)
-    scene = scenes.make("space" if name == "learned_backup" else "one_iiwa", num_worlds=3, fidelity="kinematic",
-                        seed=1)
+    # the learned backup and the risk shield need moving obstacles (their committed policies are the space scene's)
+    scene = scenes.make("space" if name in ("learned_backup", "risk") else "one_iiwa", num_worlds=3,
+                        fidelity="kinematic", seed=1)
     shield = registry.make_shield(name, scene)
     assert isinstance(shield, Shield) and shield.name == name
     assert isinstance(shield.config, ShieldConfig)
@@ -31,7 +31,8 @@ def test_every_shield_implements_the_interface(name):
         from benchmark.envs.forecast import make_forecast
 
         env = SimpleNamespace(scene=scene, dt=0.1, num_worlds=3, device=scene.device, human=None)
-        shield.forecast = make_forecast(env, shield.config.horizon + 1, shield.config.samples, True)
+        steps, samples, deterministic = shield.forecast_request()
+        shield.forecast = make_forecast(env, steps, samples, deterministic)
     action = wp.array(np.random.default_rng(0).uniform(-1, 1, (3, 7)).astype(np.float32))
     result = shield.filter((q, qd, qdd), action)
     assert isinstance(result, ShieldResult)
