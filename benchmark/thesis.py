@@ -144,15 +144,16 @@ def policy_name(env: dict) -> str:
     return f"{env['scene']}-{what}-{env['shield']}-s{env['seed']}"
 
 
-def publish(run_dir: Path, root: Path = POLICIES_DIR) -> Path:
+def publish(run_dir: Path, root: Path = POLICIES_DIR, name: str | None = None) -> Path:
     """Copy a finished training run's policy, config and learning curve to results/policies/<name>/ (small files
-    only: no checkpoints, no TensorBoard logs). Returns the policy's new path."""
+    only: no checkpoints, no TensorBoard logs); `name` defaults to `policy_name` (Table 5.1's agents name their
+    initial adjustment rate: benchmark.risk.study.agent_name). Returns the policy's new path."""
     from benchmark.training import policy_file as pf
 
     run_dir = Path(run_dir)
     _, meta = pf.load(run_dir / "policy.pt")
     env = meta["env"]
-    name = policy_name(env)
+    name = name or policy_name(env)
     dest = root / name
     dest.mkdir(parents=True, exist_ok=True)
     for f in ("policy.pt", "config.json", "progress.json"):
