@@ -33,7 +33,7 @@ within the influence distance, gathered to the batch's largest count, normalised
 projection of the target keeps every row, that is the answer. At most `MAX_ITERATIONS` steps (8-20 taken); a
 world stops when its residuals and complementarity are below `CONVERGENCE_TOLERANCE` (relative) or when its duals
 certify infeasibility (Farkas). `solve_projection(..., method="torch")` is the same method in batched torch
-operations (the tests hold the two equal; on a CPU it costs 5-10x the kernel). Then every world's answer is
+operations (the tests hold the two equal; on this CPU it took 1.7-4.8x the kernel). Then every world's answer is
 clipped into [lo, hi] and checked against its own constraints: where some linearised damper is violated by more
 than `FEASIBILITY_TOLERANCE` (in m/s of the distance's rate) the world is infeasible: it is counted (`infeasible`
 in info, `infeasible_total`) and brakes instead, never hidden. Against daqp (tests/test_qp.py) the minimisers agree
