@@ -37,7 +37,7 @@ operations (the tests hold the two equal; on this CPU it took 1.7-4.8x the kerne
 clipped into [lo, hi] and checked against its own constraints: where some linearised damper is violated by more
 than `FEASIBILITY_TOLERANCE` (in m/s of the distance's rate) the world is infeasible: it is counted (`infeasible`
 in info, `infeasible_total`) and brakes instead, never hidden. Against daqp (tests/test_qp.py) the minimisers agree
-to 1e-10 on random QPs and to 3e-4 rad/s^2 on the layer's own (degenerate: targets on the box's faces) problems,
+to 1e-7 on random QPs and to 3e-4 rad/s^2 on the layer's own (degenerate: targets on the box's faces) problems,
 and the infeasible worlds are the same. The per-world host solvers of qpsolvers stay available (`solver="daqp"` or
 `"osqp"`, the same constraints): daqp is the oracle of the tests and the peer of `shieldbench perf qp`.
 """
