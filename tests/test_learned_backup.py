@@ -73,6 +73,84 @@ def test_horizon_zero_checks_only_the_candidate_step(backup_file):
     assert roll["poses"].shape[1] == 3
 
 
+def _random_state(env, rng):
+    """Fresh random setpoints within the limits, in motion (the mapping brakes where one cannot be braked)."""
+    lim, W = env.scene.limits, env.num_worlds
+    lo = np.where(np.isfinite(lim.position_min), lim.position_min, -np.pi)
+    hi = np.where(np.isfinite(lim.position_max), lim.position_max, np.pi)
+    x = [rng.uniform(lo, hi, (W, len(lo))), 0.3 * rng.uniform(lim.velocity_min, lim.velocity_max, (W, len(lo))),
+         0.3 * rng.uniform(lim.acceleration_min, lim.acceleration_max, (W, len(lo)))]
+    return tuple(wp.array(a.astype(np.float32), device=env.device) for a in x)
+
+
+@pytest.mark.parametrize("horizon", [0, 1, 5])
+@pytest.mark.parametrize("scene", ["space", "ball", "human"])
+def test_the_fused_rollout_equals_the_loop(scene, horizon):
+    """One launch for the N + 1 steps (rollout="fused") checks the same poses as the loop of batched launches with
+    the network in Warp (inference="warp"; the fused rollout reads the same network out of the policy file), from
+    fresh random states, for the committed backup policies (human: the obstacle observation is the human's
+    joints)."""
+    envs = {r: make_env(scene, shield="learned_backup", num_worlds=16, seed=5, episode_seconds=30.0,
+                        shield_options={"horizon": horizon, "rollout": r, "inference": "warp"})
+            for r in ("loop", "fused")}
+    loop, fused = envs["loop"].shield, envs["fused"].shield
+    rng = np.random.default_rng(10 + horizon)
+    for rep in range(2):
+        envs["loop"].step(rng.uniform(-1, 1, (16, envs["loop"].num_actions)).astype(np.float32))  # obstacles move
+        forecast = make_forecast(envs["loop"], horizon + 1, 3, True, decision=rep)
+        state = _random_state(envs["loop"], rng)
+        action = rng.uniform(-1, 1, (16, envs["loop"].num_actions)).astype(np.float32)
+        action[0, 0] = np.nan  # a NaN action brakes in both
+        action = wp.array(action, device=envs["loop"].device)
+        loop.forecast = fused.forecast = forecast
+        a, b = loop.rollout(state, action), fused.rollout(state, action)
+        assert b["poses"].shape == (16, (horizon + 1) * 3, envs["loop"].num_actions)
+        np.testing.assert_allclose(b["poses"].numpy(), a["poses"].numpy(), rtol=0, atol=1e-5)
+        np.testing.assert_array_equal(b["qdd_task"].numpy(), a["qdd_task"].numpy())
+        np.testing.assert_array_equal(b["unsafe"].numpy(), a["unsafe"].numpy())
+        np.testing.assert_allclose(b["closest"].numpy(), a["closest"].numpy(), rtol=0, atol=1e-5)
+        assert np.isfinite(b["poses"].numpy()).all()
+
+
+def test_a_fused_shield_steps_the_environment_as_the_loop_does():
+    envs = [make_env("space", shield="learned_backup", num_worlds=16, seed=6, episode_seconds=30.0,
+                     shield_options={"horizon": 5, "rollout": r, "inference": "warp", "safety_distance": 0.05})
+            for r in ("loop", "fused")]
+    rng = np.random.default_rng(4)
+    for _ in range(4):
+        action = rng.uniform(-1, 1, (16, envs[0].num_actions)).astype(np.float32)
+        infos = [env.step(action)[4] for env in envs]
+        np.testing.assert_array_equal(infos[1]["adjusted"].numpy(), infos[0]["adjusted"].numpy())
+        np.testing.assert_allclose(envs[1].state.q.numpy(), envs[0].state.q.numpy(), rtol=0, atol=1e-6)
+
+
+def test_the_fused_rollout_at_horizon_zero_checks_only_the_candidate_step():
+    env = make_env("ball", shield="learned_backup", num_worlds=64, seed=4, episode_seconds=30.0,
+                   shield_options={"horizon": 0, "rollout": "fused", "safety_distance": 0.05})
+    shield, rng = env.shield, np.random.default_rng(2)
+    shield.forecast = make_forecast(env, 1, 3, True)
+    state = _random_state(env, rng)
+    action = wp.array(rng.uniform(-1, 1, (64, env.num_actions)).astype(np.float32), device=env.device)
+    roll = shield.rollout(state, action)
+    qdd_next = shield.kinematic.next_acceleration(action, *state)
+    qs = shield.kinematic.interpolate(*state, qdd_next, 3)[0]
+    np.testing.assert_array_equal(roll["poses"].numpy(), qs.numpy())
+    d = env.scene.distances(qs, moving=shield.forecast.capsules).distance.numpy()
+    np.testing.assert_array_equal(roll["unsafe"].numpy(), (d.min(axis=(1, 2)) < 0.05).astype(np.int32))
+
+
+def test_bad_rollout_options_are_clear_errors():
+    from shields.learned_backup import LearnedBackupConfig, LearnedBackupShield
+
+    for bad in ("unrolled", "", None, 1):
+        with pytest.raises(ValueError, match="unknown rollout"):
+            registry.shield_config("learned_backup", rollout=bad)
+    env = make_env("space", shield="kinematic", num_worlds=2)
+    with pytest.raises(ValueError, match="rollout='fused' needs a backup policy"):
+        LearnedBackupShield(env.scene, env.dt, LearnedBackupConfig(rollout="fused"),
+                            backup=lambda q, qd, qdd, obstacles: q)  # a policy without its network's arrays
+
+
 @pytest.mark.parametrize("scene", ["space", "ball"])
 def test_deterministic_forecasts_are_the_realised_motion(scene):
     env = make_env(scene, shield="kinematic", num_worlds=32, seed=7, judge_samples=3, episode_seconds=30.0)
@@ -175,3 +253,21 @@ def test_the_backup_policy_file_is_part_of_a_result_identity(backup_file, tmp_pa
         identity["policy_sha1"]
     other.write_bytes(other.read_bytes() + b"\0")  # another file: another identity
     assert config(other).identity()["shield_config"]["policy_sha1"] != identity["policy_sha1"]
+
+
+def test_perf_learned_backup_measures_both_rollouts_in_one_run(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from benchmark.cli import app
+
+    out = tmp_path / "perf.json"
+    result = CliRunner().invoke(app, ["perf", "learned-backup", "--scenes", "space", "--horizons", "1", "--worlds",
+                                      "1", "--inference", "warp", "--rollout", "loop,fused", "--seconds", "0.01",
+                                      "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    rows = json.loads(out.read_text())["rows"]
+    assert [r["rollout"] for r in rows] == ["loop", "fused"] and all(r["seconds_per_decision"] > 0 for r in rows)
+    result = CliRunner().invoke(app, ["perf", "learned-backup", "--rollout", "unrolled"])
+    assert result.exit_code == 2 and "--rollout" in result.output

@@ -16,6 +16,9 @@ Two ways to run the network, both on the scene's device (`inference`):
   GPU one launch per layer, one thread per (world, unit) (`_layer_kernel`: enough threads at any world count,
   neighbouring threads read neighbouring weights). `reference` is the same forward pass in float64 NumPy. A
   network that `extract` does not understand is a ValueError.
+The Warp functions of the network (`observe_normalised`, `activate`, `mlp_forward`) live in
+`shields.learned_backup`, whose fused rollout evaluates the network inside its own kernel: `network_arrays()` gives
+it the fused layout's arrays, read out of the policy file whatever `inference` is.
 
 Measured on the 2-core CPU shared with two trainings, torch on one thread (OMP_NUM_THREADS=1; with its default
 two threads torch took 8 ms at W = 1 there), the space policy, medians of 7 alternating repeats
@@ -35,6 +38,8 @@ import torch
 import warp as wp
 
 from benchmark.envs import kernels
+from shields.learned_backup import (LANES, NetworkArrays, activate, lanes_vector,
+                                     observe_normalised)
 
 wp.set_module_options({"enable_backward": False})
 
@@ -260,49 +265,11 @@ def reference(net: Network, obs) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------------------------
 # Warp kernels
 
-LANES = 16  # the fused kernel's output units per step: one 16-wide vector of sums (SIMD on the CPU)
-_vec = wp.types.vector(length=LANES, dtype=wp.float32)
-
-
-@wp.func
-def _activate(x: float, code: int, p: wp.vec3):
-    y = x
-    if code == 1:  # ELU: scale x, or scale alpha (exp(input_scale x) - 1)
-        if x > 0.0:
-            y = p[1] * x
-        else:
-            y = p[1] * p[0] * (wp.exp(x * p[2]) - 1.0)
-    elif code == 2:
-        y = wp.max(x, 0.0)
-    elif code == 3:
-        y = wp.tanh(x)
-    elif code == 4:
-        y = 1.0 / (1.0 + wp.exp(-x))
-    return y
-
-
-@wp.func
-def _observe_normalised(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
-                        qdd: wp.array2d(dtype=wp.float32), moving: wp.array2d(dtype=wp.float32),
-                        scales: wp.array2d(dtype=wp.float32), norm: wp.array2d(dtype=wp.float32), lo: float,
-                        hi: float, w: int, x: wp.array3d(dtype=wp.float32), k: int):
-    """x[w, k, :] = the normalised observation: `benchmark.envs.kernels.observe_kernel`'s (the same float32
-    expressions; scales rows: position mid, 1 / half range, 1 / v_max, 1 / a_max; no targets in the backup
-    task), then clip((obs - norm[0]) / norm[1], lo, hi)."""
-    n = q.shape[1]
-    for j in range(n):
-        x[w, k, j] = wp.clamp(((q[w, j] - scales[0, j]) * scales[1, j] - norm[0, j]) / norm[1, j], lo, hi)
-        x[w, k, n + j] = wp.clamp((qd[w, j] * scales[2, j] - norm[0, n + j]) / norm[1, n + j], lo, hi)
-        x[w, k, 2 * n + j] = wp.clamp((qdd[w, j] * scales[3, j] - norm[0, 2 * n + j]) / norm[1, 2 * n + j], lo, hi)
-    for i in range(moving.shape[1]):
-        x[w, k, 3 * n + i] = wp.clamp((moving[w, i] - norm[0, 3 * n + i]) / norm[1, 3 * n + i], lo, hi)
-
-
 @wp.kernel
 def _mlp_fused_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
                       qdd: wp.array2d(dtype=wp.float32), moving: wp.array2d(dtype=wp.float32),
                       scales: wp.array2d(dtype=wp.float32), norm: wp.array2d(dtype=wp.float32), lo: float,
-                      hi: float, weight: wp.array(dtype=_vec), bias: wp.array(dtype=_vec),
+                      hi: float, weight: wp.array(dtype=lanes_vector), bias: wp.array(dtype=lanes_vector),
                       shape: wp.array2d(dtype=wp.int32), params: wp.array(dtype=wp.vec3),
                       h: wp.array3d(dtype=wp.float32), out: wp.array2d(dtype=wp.float32)):
     """Four worlds (4 g .. 4 g + 3; the last group repeats world W - 1) in one thread, the whole network: observe
@@ -318,13 +285,13 @@ def _mlp_fused_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.f
     w3 = wp.min(4 * g + 3, last)
     n = w3 - w0 + 1  # distinct worlds here: the repeated ones are summed along (in the same vector loop) but
     # neither activated nor stored
-    _observe_normalised(q, qd, qdd, moving, scales, norm, lo, hi, w0, h, 0)
+    observe_normalised(q, qd, qdd, moving, scales, norm, lo, hi, w0, h, 0)
     if n > 1:
-        _observe_normalised(q, qd, qdd, moving, scales, norm, lo, hi, w1, h, 0)
+        observe_normalised(q, qd, qdd, moving, scales, norm, lo, hi, w1, h, 0)
     if n > 2:
-        _observe_normalised(q, qd, qdd, moving, scales, norm, lo, hi, w2, h, 0)
+        observe_normalised(q, qd, qdd, moving, scales, norm, lo, hi, w2, h, 0)
     if n > 3:
-        _observe_normalised(q, qd, qdd, moving, scales, norm, lo, hi, w3, h, 0)
+        observe_normalised(q, qd, qdd, moving, scales, norm, lo, hi, w3, h, 0)
     src = int(0)
     for layer in range(shape.shape[0]):
         n_in = shape[layer, 0]
@@ -346,13 +313,13 @@ def _mlp_fused_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.f
                 a3 += v * h[w3, src, i]
             for k in range(LANES):
                 j = b * LANES + k
-                h[w0, dst, j] = _activate(a0[k], code, p)
+                h[w0, dst, j] = activate(a0[k], code, p)
                 if n > 1:
-                    h[w1, dst, j] = _activate(a1[k], code, p)
+                    h[w1, dst, j] = activate(a1[k], code, p)
                 if n > 2:
-                    h[w2, dst, j] = _activate(a2[k], code, p)
+                    h[w2, dst, j] = activate(a2[k], code, p)
                 if n > 3:
-                    h[w3, dst, j] = _activate(a3[k], code, p)
+                    h[w3, dst, j] = activate(a3[k], code, p)
         src = dst
     for j in range(out.shape[1]):
         out[w0, j] = wp.clamp(h[w0, src, j], -1.0, 1.0)
@@ -370,7 +337,7 @@ def _input_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float
                   scales: wp.array2d(dtype=wp.float32), norm: wp.array2d(dtype=wp.float32), lo: float, hi: float,
                   x: wp.array3d(dtype=wp.float32)):
     w = wp.tid()
-    _observe_normalised(q, qd, qdd, moving, scales, norm, lo, hi, w, x, 0)
+    observe_normalised(q, qd, qdd, moving, scales, norm, lo, hi, w, x, 0)
 
 
 @wp.kernel
@@ -382,7 +349,7 @@ def _layer_kernel(x: wp.array2d(dtype=wp.float32), weight_t: wp.array2d(dtype=wp
     s = bias[j]
     for i in range(x.shape[1]):
         s += x[w, i] * weight_t[i, j]
-    a = _activate(s, code, p)
+    a = activate(s, code, p)
     if last != 0:
         a = wp.clamp(a, -1.0, 1.0)
     y[w, j] = a
@@ -417,8 +384,8 @@ class _WarpNetwork:
                 biases.append(b.reshape(blocks, LANES))
                 shape.append([n_in, blocks, wo, bo, c])
                 wo, bo = wo + n_in * blocks, bo + blocks
-            self.weight = f32(np.concatenate(weights), _vec)
-            self.bias = f32(np.concatenate(biases), _vec)
+            self.weight = f32(np.concatenate(weights), lanes_vector)
+            self.bias = f32(np.concatenate(biases), lanes_vector)
             self.shape = wp.array(np.asarray(shape, np.int32), dtype=wp.int32, device=self.device)
             self.params = wp.array(params, dtype=wp.vec3, device=self.device)
             self.width = max([net.in_size] + [s[1] * LANES for s in shape])
@@ -427,6 +394,13 @@ class _WarpNetwork:
                            for layer, c, p in zip(net.layers, codes, params)]
         self._launches = {}  # W -> recorded launches (replayed with this call's arrays: less Python per call)
         self._no_moving = {}
+
+    def arrays(self) -> NetworkArrays:
+        """The fused layout's arrays, as the learned-backup shield's fused rollout reads them."""
+        if self.layout != "fused":
+            raise ValueError("the network's arrays for a fused rollout come from the fused layout")
+        return NetworkArrays(self.weight, self.bias, self.shape, self.params, self.scales, self.norm, self.lo,
+                             self.hi, self.width, self.net.in_size, self.net.out_size)
 
     def _record(self, q, qd, qdd, moving, out):
         W, d = q.shape[0], self.device
@@ -501,17 +475,33 @@ class BackupPolicy:
         self.dt = float(self.meta["dt"])
         scales = kernels.observation_scales(scene.limits)
         self.network = None
+        self._in_size, self._out_size, self._scale_rows, self._arrays = sum(n for _, n in blocks), J, scales, None
         if self.inference == "warp":
-            net = extract(self.module, f"backup policy file {self.path}")
-            size = sum(n for _, n in blocks)
-            if net.in_size != size or net.out_size != J:
-                raise ValueError(f"backup policy file {self.path}: a network of {net.in_size} inputs and "
-                                 f"{net.out_size} outputs, the scene has {size} observations and {J} joints")
-            self.network = _WarpNetwork(net, scales, self.device, layout)
+            self.network = _WarpNetwork(self._extract(), scales, self.device, layout)
         f32 = lambda x: wp.array(np.asarray(x, np.float32), device=self.device)  # noqa: E731
         self._scales = [f32(x) for x in scales]
         self._no_targets = None
         self._obs = None
+
+    def network_arrays(self) -> NetworkArrays:
+        """The network as Warp arrays for the learned-backup shield's fused rollout (`LearnedBackupConfig.rollout =
+        "fused"`), read out of the policy file whatever `inference` is (a network `extract` does not understand is
+        a ValueError)."""
+        if self._arrays is None:
+            network = self.network
+            if network is None or network.layout != "fused":
+                net = network.net if network is not None else self._extract()
+                network = _WarpNetwork(net, self._scale_rows, self.device, "fused")
+            self._arrays = network.arrays()
+        return self._arrays
+
+    def _extract(self) -> Network:
+        net = extract(self.module, f"backup policy file {self.path}")
+        if net.in_size != self._in_size or net.out_size != self._out_size:
+            raise ValueError(f"backup policy file {self.path}: a network of {net.in_size} inputs and "
+                             f"{net.out_size} outputs, the scene has {self._in_size} observations and "
+                             f"{self._out_size} joints")
+        return net
 
     def observe(self, q, qd, qdd, obstacles) -> wp.array:
         W = q.shape[0]

@@ -154,7 +154,10 @@ def perf_learned_backup(
     worlds: str = typer.Option("1", help="comma-separated world counts"),
     inference: str = typer.Option("torch", help="comma-separated backup-policy inferences: torch (the TorchScript "
                                                 "module), warp (its network in Warp kernels)"),
-    repeats: int = typer.Option(1, help="measurements per row, the inferences in turn (median and range)"),
+    rollout: str = typer.Option("fused", help="comma-separated rollouts: loop (a Python loop of batched launches "
+                                              "over the N + 1 steps), fused (one launch)"),
+    repeats: int = typer.Option(1, help="measurements per row, the inferences and rollouts in turn (median and "
+                                        "range)"),
     device: str = typer.Option("cpu", help="Warp and torch device"),
     seconds: float = typer.Option(1.0, help="minimum timed seconds per measurement"),
     out: Path = typer.Option(None, help="also write the figures to this JSON file"),
@@ -163,24 +166,31 @@ def perf_learned_backup(
     from benchmark import machine
     from benchmark.agents.backup import INFERENCE
     from benchmark.perf import learned_backup as perf
+    from shields.learned_backup import ROLLOUTS
 
     inferences = [x.strip() for x in inference.split(",") if x.strip()]
     if not inferences or any(x not in INFERENCE for x in inferences):
         fail(f"--inference: expected comma-separated {', '.join(INFERENCE)}, got {inference!r}")
+    rollouts = [x.strip() for x in rollout.split(",") if x.strip()]
+    if not rollouts or any(x not in ROLLOUTS for x in rollouts):
+        fail(f"--rollout: expected comma-separated {', '.join(ROLLOUTS)}, got {rollout!r}")
     if repeats < 1:
         fail(f"--repeats: expected a positive integer, got {repeats}")
     rows = []
     for scene in scenes.split(","):
         check_scene(scene)
         rows += perf.run(scene, _horizons(horizons), parse_ints(worlds), device, seconds,
-                         inference=tuple(dict.fromkeys(inferences)), repeats=repeats)
+                         inference=tuple(dict.fromkeys(inferences)), repeats=repeats,
+                         rollout=tuple(dict.fromkeys(rollouts)))
     where = machine.describe(device)
     table = Table(title=f"Learned-backup shield, random task agent: computation time / trajectory time per world\n"
                         f"{where}")
-    for col in ("scene", "N", "worlds", "inference", "ms per decision", "range (ms)", "real-time ratio per world"):
+    for col in ("scene", "N", "worlds", "inference", "rollout", "ms per decision", "range (ms)",
+                "real-time ratio per world"):
         table.add_column(col, justify="right")
     for r in rows:
-        table.add_row(r.scene, str(r.horizon), str(r.worlds), r.inference, f"{r.seconds_per_decision * 1e3:.2f}",
+        table.add_row(r.scene, str(r.horizon), str(r.worlds), r.inference, r.rollout,
+                      f"{r.seconds_per_decision * 1e3:.2f}",
                       f"{r.seconds_min * 1e3:.2f}-{r.seconds_max * 1e3:.2f}", f"{100 * r.real_time_ratio:.3g} %")
     console.print(table)
     if out is not None:
