@@ -13,9 +13,9 @@ The backup policy and the forecasts come from the layer above, as data: `backup(
 `shield.forecast`, a `scenes.obstacles.Forecast` of N + 1 steps that the environment sets before every decision.
 
 Two ways to run the N + 1 steps (`LearnedBackupConfig.rollout`):
-- "loop": a Python loop over the steps, each step a few batched launches (the backup policy's inference, torch
+- "loop" (the default): a Python loop over the steps, each step a few batched launches (the backup policy's inference, torch
   or Warp as `inference` says, `kinematic.next_acceleration`, `interpolate`, a copy, `step`): 5 N + 3 launches.
-- "fused" (the default): one launch (`_fused_rollout_kernel`), one thread per world running all N + 1 steps: the mapping of the
+- "fused": one launch (`_fused_rollout_kernel`), one thread per world running all N + 1 steps: the mapping of the
   action to the next acceleration (eq. 3.5, `map_action` of `shields.kinematic.kernels`), the checked poses
   (`substep`), the backup policy's observation (`observe_normalised`: `benchmark.envs.kernels.observe_kernel`'s
   expressions; the obstacles' part is the forecast's `observations[i]`), its network (`mlp_forward`, the arrays
@@ -36,10 +36,13 @@ Measured on this project's 2-core CPU, shared with other jobs (`shieldbench perf
 repeats, the environment's whole decision step): space, one world 14.7 -> 6.6 ms per decision (torch), 12.5 -> 6.1
 ms (warp); 64 worlds 31.3 -> 26.4 and 30.1 -> 25.7 ms; ball about the same; human one world 23.4 -> 14.8 and
 20.8 -> 14.9 ms, 64 worlds 53.0 -> 51.8 and 57.9 -> 49.4 ms. The rollout alone (`run_rollout`, space, N = 20, warp):
-6.3 -> 0.49 ms at one world, 31.7 -> 24.9 ms at 64 (there the fused kernel takes 15 ms, the distances 9 ms). Hence
-the default "fused". Not measured on a GPU yet (a thread per world: W threads, each running the whole network and
-7 x (N + 1) joint mappings one after another; the loop's launches spread them over (world, joint) and (world,
-unit) threads): measure before relying on it there, `--rollout loop,fused`.
+6.3 -> 0.49 ms at one world, 31.7 -> 24.9 ms at 64 (there the fused kernel takes 15 ms, the distances 9 ms). The default stays
+"loop" all the same: every stored learned-backup result (leaderboard rows, Tables 4.8-4.10, the risk datasets'
+labels) was computed with it, a fused rollout with inference="torch" differs from it in the last bits, which long
+rollouts amplify (so the rows would change), and the fused kernel is not measured on a GPU yet (a thread per world:
+W threads, each running the whole network and 7 x (N + 1) joint mappings one after another; the loop's launches
+spread them over (world, joint) and (world, unit) threads). rollout="fused" is a result configuration of its own
+(`EnvConfig.identity` leaves the field out only at "loop"); measure it on a GPU with `--rollout loop,fused`.
 """
 
 from __future__ import annotations
@@ -75,7 +78,7 @@ class LearnedBackupConfig(ShieldConfig):
     safety_distance: float = 0.01  # m, as the braking shield's: it also covers the gaps between checked samples
     forecast: str = "deterministic"  # the obstacles' true future, or one sampled future ("stochastic")
     inference: str = "torch"  # the backup policy's network: its TorchScript module, or in Warp kernels ("warp")
-    rollout: str = "fused"  # the N + 1 steps in one launch, or as a Python loop of batched launches ("loop")
+    rollout: str = "loop"  # the N + 1 steps as a Python loop of batched launches, or in one launch ("fused")
 
     def __post_init__(self):
         if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 0:

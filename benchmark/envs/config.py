@@ -135,6 +135,8 @@ class EnvConfig:
             from benchmark.agents.ppo import file_digest
 
             sc = d["shield_config"]
+            if sc.get("rollout") == "loop":  # the learned backup's rollout as every stored row ran it (the default)
+                sc.pop("rollout")
             path = Path(sc["policy"]) if sc["policy"] else default_policy(self.scene)
             sc["policy_sha1"] = file_digest(path) if path.is_file() else None
             if self.shield == "risk":
