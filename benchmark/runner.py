@@ -434,27 +434,48 @@ def write_row_atomically(path: Path, row: dict, replace: bool = False) -> bool:
             rows[keys.index(key)] = new
         else:
             rows.append(new)
-        mode = stat.S_IMODE(path.stat().st_mode) if path.exists() else 0o666 & ~_umask()
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            os.fchmod(fd, mode)
-            with os.fdopen(fd, "w", newline="") as f:
-                writer = csv.DictWriter(f, fieldnames=FIELDS)
-                writer.writeheader()
-                writer.writerows(rows)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)  # the rename itself survives a crash
-        finally:
-            os.close(dir_fd)
+        _write_all(path, rows)
     return True
+
+
+def _write_all(path: Path, rows: list):
+    """Write the CSV `path` anew (held under `locked(path)` by the caller): a temporary file, fsynced and renamed
+    over the old one with its mode (the umask's where new), the rename fsynced too: never a half-written file."""
+    mode = stat.S_IMODE(path.stat().st_mode) if path.exists() else 0o666 & ~_umask()
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, mode)
+        with os.fdopen(fd, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=FIELDS)
+            writer.writeheader()
+            writer.writerows(rows)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)  # the rename itself survives a crash
+    finally:
+        os.close(dir_fd)
+
+
+def remove_rows(path: Path, config_hashes) -> int:
+    """Remove every row of the given configurations from the results CSV `path` (e.g. rows of a network or policy
+    file that was trained anew: their files' digests no longer match), under `locked(path)`, written atomically as
+    `write_row_atomically` writes. Returns how many rows were removed."""
+    path = Path(path)
+    drop = set(config_hashes)
+    with locked(path):
+        existing = _read(path)
+        keep = [raw for raw, parsed in existing if parsed["config_hash"] not in drop]
+        removed = len(existing) - len(keep)
+        if removed:
+            _write_all(path, keep)
+    return removed
 
 
 def done_keys(path: Path) -> set:

@@ -166,3 +166,20 @@ def test_the_calibrated_threshold_meets_the_rate_on_fresh_seeds():
         rate, risks = study.adjustment_rate("space", "A", cal.threshold, worlds=64, steps=40, seed=seed)
         assert abs(rate - 0.14) <= 0.04, (seed, rate, cal)
         assert risks.shape == (64 * 40,) and np.all((risks >= 0) & (risks <= 1))
+
+
+def test_remove_rows_drops_only_the_named_configurations(tmp_path):
+    """Rows of a network trained anew are removed from a results file by configuration hash, the rest kept."""
+    import csv
+
+    from benchmark import runner
+
+    cfg_a = runner.RunConfig.make("space", "kinematic", "random", episodes=2, worlds=2, episode_seconds=0.3)
+    cfg_b = runner.RunConfig.make("space", "none", "random", episodes=2, worlds=2, episode_seconds=0.3)
+    for cfg in (cfg_a, cfg_b):
+        runner.run(cfg, [0, 1], tmp_path)
+    path = tmp_path / "space.csv"
+    assert runner.remove_rows(path, {cfg_a.hash()}) == 2
+    rows = list(csv.DictReader(open(path)))
+    assert [r["config_hash"] for r in rows] == [cfg_b.hash()] * 2
+    assert runner.remove_rows(path, {"000000000000"}) == 0
