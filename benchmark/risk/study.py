@@ -335,6 +335,8 @@ def markdown_table_5_4(rows, where: str) -> str:
 SIMPLIFIED = "space_simplified"
 # thesis Table 5.3: random agent adjustment rate %, time until collision s; trained target points/s, time s
 THESIS_5_3 = {"A": (7.1, 855.2, 0.82, 4325.2), "qp": (12.3, 35.6, 0.70, 2216.6)}
+# the QP layer at its best in this scene: results/qp_sweep/space_simplified.csv (`shieldbench qp-sweep`)
+QP_SIMPLIFIED = {"damping": 0.5, "influence_distance": 0.5, "safety_distance": 0.03}
 
 
 def table_5_3(out: Path, device: str = "cpu", worlds: int = 64, seconds: float = 120.0, qp_options=None,
@@ -342,13 +344,15 @@ def table_5_3(out: Path, device: str = "cpu", worlds: int = 64, seconds: float =
     """The random-agent columns of Table 5.3: A with q_Th calibrated to the thesis' 7.1 % initial adjustment rate
     (the network and backup policy of the simplified scene: results/risk/space_simplified-action/,
     results/policies/space_simplified-backup-s0/), and the QP layer (`qp_options`: its config fields; default
-    its registry default) with moving obstacles; the same starts (where the backup is safe for 3 s) for both.
-    Trained agents where committed (results/policies/space_simplified-single-{risk-A,qp}-s0/). OUT/table_5_3.json."""
+    its sweep's best setting in this scene, QP_SIMPLIFIED) with moving obstacles; the same starts (where the
+    backup is safe for 3 s) for both. Trained agents where committed (results/policies/
+    space_simplified-single-{risk-A,qp}-s0/). OUT/table_5_3.json."""
     from benchmark.backup_study import waiting_time
 
     cal = calibrate(SIMPLIFIED, "A", rate, device=device)
     rows = []
-    methods = (("A", "risk", {"variant": "A", "threshold": cal.threshold}), ("qp", "qp", dict(qp_options or {})))
+    qp_options = QP_SIMPLIFIED if qp_options is None else qp_options
+    methods = (("A", "risk", {"variant": "A", "threshold": cal.threshold}), ("qp", "qp", dict(qp_options)))
     for i, (label, shield, options) in enumerate(methods):
         w = waiting_time(SIMPLIFIED, "random", shield=shield, shield_options=options or None, task="reach",
                          worlds=worlds, seconds=seconds, safe_for=3.0, device=device)
