@@ -345,24 +345,22 @@ def table_5_3(out: Path, device: str = "cpu", worlds: int = 64, seconds: float =
     (the network and backup policy of the simplified scene: results/risk/space_simplified-action/,
     results/policies/space_simplified-backup-s0/), and the QP layer (`qp_options`: its config fields; default
     its sweep's best setting in this scene, QP_SIMPLIFIED) with moving obstacles; the same starts (where the
-    backup is safe for 3 s) for both. Trained agents where committed (results/policies/
-    space_simplified-single-{risk-A,qp}-s0/). OUT/table_5_3.json."""
+    backup is safe for 3 s) for all; and A once more, its q_Th calibrated to the QP layer's measured adjustment rate
+    (as an initial rate). Trained agents where committed (results/policies/space_simplified-single-{risk-A,qp}-s0/).
+    OUT/table_5_3.json."""
     from benchmark.backup_study import waiting_time
 
-    cal = calibrate(SIMPLIFIED, "A", rate, device=device)
-    rows = []
     qp_options = QP_SIMPLIFIED if qp_options is None else qp_options
-    methods = (("A", "risk", {"variant": "A", "threshold": cal.threshold}), ("qp", "qp", dict(qp_options)))
-    for i, (label, shield, options) in enumerate(methods):
+    rows = []
+
+    def evaluate(label, shield, options, thesis, extra=None):
         w = waiting_time(SIMPLIFIED, "random", shield=shield, shield_options=options or None, task="reach",
                          worlds=worlds, seconds=seconds, safe_for=3.0, device=device)
-        row = {"method": label, "shield": shield, "options": options, "thesis": THESIS_5_3[label],
-               "random": dataclasses.asdict(w) | {"text": w.text(), "adjustment_rate": w.adjustment_rate}}
-        if label == "A":
-            row["calibration"] = dataclasses.asdict(cal)
-        name = f"{SIMPLIFIED}-single-{'risk-A' if label == 'A' else 'qp'}-s0"
+        row = {"method": label, "shield": shield, "options": options, "thesis": thesis,
+               "random": dataclasses.asdict(w) | {"text": w.text(), "adjustment_rate": w.adjustment_rate}} | (extra or {})
+        name = f"{SIMPLIFIED}-single-{'risk-A' if shield == 'risk' else 'qp'}-s0"
         policy = POLICIES / name / "policy.pt"
-        if policy.is_file():
+        if policy.is_file() and label != "A at the QP's rate":
             row["agent"] = str(policy.relative_to(POLICIES.parent.parent))
             tw = waiting_time(SIMPLIFIED, f"ppo:{policy}", shield=shield, shield_options=options or None,
                               task="reach", worlds=worlds, seconds=seconds, safe_for=3.0, device=device)
@@ -371,7 +369,17 @@ def table_5_3(out: Path, device: str = "cpu", worlds: int = 64, seconds: float =
         rows.append(row)
         (Path(out) / "table_5_3.json").write_text(json.dumps(rows, indent=1) + "\n")
         if progress is not None:
-            progress(i + 1, len(methods))
+            progress(len(rows), 3)
+        return row
+
+    cal = calibrate(SIMPLIFIED, "A", rate, device=device)
+    evaluate("A", "risk", {"variant": "A", "threshold": cal.threshold}, THESIS_5_3["A"],
+             {"calibration": dataclasses.asdict(cal)})
+    qp = evaluate("qp", "qp", dict(qp_options), THESIS_5_3["qp"])
+    # a fair second look: A adjusting as often as the QP layer did
+    same = calibrate(SIMPLIFIED, "A", min(max(qp["random"]["adjustment_rate"], 0.01), 0.9), device=device)
+    evaluate("A at the QP's rate", "risk", {"variant": "A", "threshold": same.threshold}, None,
+             {"calibration": dataclasses.asdict(same)})
     return rows
 
 
@@ -404,12 +412,13 @@ def markdown_table_5_3(rows: list[dict]) -> str:
              "by shields and judge). A: the risk shield with the action network, q_Th calibrated to the thesis' 7.1 % "
              "initial adjustment rate of a random agent; QP: the QP safety layer (Pham et al.) with the end effector "
              "and the obstacles as spheres. Random agent: time until a collision from starts where the backup policy "
-             "is safe for 3 s (the same starts for both), adjustment rate over those episodes. Thesis / ours; "
+             "is safe for 3 s (the same starts for all), adjustment rate over those episodes; the third row is A with q_Th "
+             "calibrated to the QP layer's measured adjustment rate (not in the thesis). Thesis / ours; "
              "regenerate with `shieldbench thesis --table 5.3`.", "",
              "| method | random: adjustment rate | random: time until collision | trained: target points/s | "
              "trained: time until collision | settings |", "| --- | --- | --- | --- | --- | --- |"]
     for r in rows:
-        t, ra, tr = r["thesis"], r["random"], r.get("trained")
+        t, ra, tr = r["thesis"] or ("-", "-", "-", "-"), r["random"], r.get("trained")
         trained = (f"{t[2]} / {tr['targets_per_second']:.2f} | {t[3]} s / {tr['wait']['text']}" if tr else
                    f"{t[2]} / not trained yet | {t[3]} s / -")
         lines.append(f"| {r['method']} | {t[0]} % / {100 * ra['adjustment_rate']:.1f} % | {t[1]} s / {ra['text']} | "
