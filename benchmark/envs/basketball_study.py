@@ -102,11 +102,9 @@ def main(argv=None):
 
     wp.config.quiet = True
     from benchmark import machine
+    from benchmark.options import parse_options
 
-    options = {}
-    for item in args.shield_option:
-        name, _, value = item.partition("=")
-        options[name] = int(value) if value.lstrip("-").isdigit() else value
+    options = parse_options(args.shield_option, "--shield-option")  # numbers and booleans as shieldbench reads them
     print(f"machine: {machine.describe(args.device)}", flush=True)
     for scene in args.scene or list(THESIS_5_2):
         f = measure(scene, args.policy, args.shield, args.worlds, args.seconds, args.seed, args.device, options)
