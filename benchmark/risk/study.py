@@ -174,8 +174,8 @@ def markdown_figure_5_3(rows: list[dict]) -> str:
              "per scene and variant (A: action network; B1, B2a, B2b: the state network fed the state now, the "
              "robot's next state with the obstacles now, the full next state); time until a collision from starts "
              "where the backup policy is safe for 3 s (total observed time over collisions; '>' where none "
-             "occurred). Plot: `figure_5_3.png`. Regenerate with `shieldbench thesis --table 5.3f` (the figure's "
-             "sweep).", "",
+             "occurred). Plot: `figure_5_3.png`. Regenerate with `shieldbench risk sweep` (rows already in "
+             "figure_5_3.json are kept: remove a scene's rows to measure it anew).", "",
              "| scene | variant | q_Th | adjustment rate | time until collision | collisions (without moving) |",
              "| --- | --- | --- | --- | --- | --- |"]
     for r in sorted(rows, key=lambda r: (SCENES.index(r["scene"]), VARIANTS.index(r["variant"]), -r["threshold"])):
