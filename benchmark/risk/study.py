@@ -242,34 +242,56 @@ def evaluate_agent(scene: str, agent: str, variant: str, threshold: float, episo
                              worlds, seed, device)
 
 
+def _file_sha1(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha1(Path(path).read_bytes()).hexdigest()
+
+
 def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int = 900, seconds: float = 120.0,
               progress=None) -> list[dict]:
     """Table 5.1's rows: per scene, initial rate and variant (A, B2b) the calibrated q_Th, the random agent's
     target points/s, and, where its agent is committed (`agent_name`), the trained agent's target points/s and
     adjustment rate over `episodes` episodes and its time until collision (`benchmark.backup_study.waiting_time`,
-    one episode of up to `seconds` per world from starts where the backup is safe for 3 s). OUT/table_5_1.json."""
+    one episode of up to `seconds` per world from starts where the backup is safe for 3 s). OUT/table_5_1.json,
+    rewritten after every row; a rerun keeps a finished row's evaluations where they were measured the same way
+    (same q_Th, episodes, worlds, device and, for the trained agent, the same policy file by SHA-1), so an
+    interrupted run or a newly published agent costs only the rows that changed."""
     from benchmark.backup_study import waiting_time
 
     cal = thresholds(out, device)
+    path = Path(out) / "table_5_1.json"
+    before = {}
+    if path.is_file():
+        for r in json.loads(path.read_text()):
+            before[(r["scene"], r["rate"], r["variant"])] = r
+    how = {"episodes": episodes, "worlds": worlds, "device": device, "seconds": seconds}
     rows = []
     keys = [(s, r, v) for (s, r) in THESIS_5_1 for v in TABLE_5_1_VARIANTS]
     for i, (scene, rate, variant) in enumerate(keys):
         c = cal[f"{scene}/{variant}/{rate:g}"]
+        old = before.get((scene, rate, variant), {})
+        same = old.get("threshold") == c["threshold"] and old.get("how") == how
         row = {"scene": scene, "rate": rate, "variant": variant, "threshold": c["threshold"],
-               "calibrated_rate": c["rate"], "thesis": THESIS_5_1[(scene, rate)],
-               "random": evaluate_agent(scene, "random", variant, c["threshold"], episodes, worlds, device=device)}
+               "calibrated_rate": c["rate"], "thesis": THESIS_5_1[(scene, rate)], "how": how,
+               "random": old["random"] if same else evaluate_agent(scene, "random", variant, c["threshold"],
+                                                                   episodes, worlds, device=device)}
         policy = POLICIES / agent_name(scene, variant, rate) / "policy.pt"
         if policy.is_file():
+            sha1 = _file_sha1(policy)
             row["agent"] = str(policy.relative_to(POLICIES.parent.parent))
-            row["trained"] = evaluate_agent(scene, f"ppo:{policy}", variant, c["threshold"], episodes, worlds,
-                                            device=device)
-            w = waiting_time(scene, f"ppo:{policy}", shield="risk",
-                             shield_options={"variant": variant, "threshold": c["threshold"]}, task="reach",
-                             worlds=min(worlds, 64), seconds=seconds, safe_for=3.0, device=device)
-            row["trained"]["wait"] = dataclasses.asdict(w) | {"text": w.text()}
+            row["policy_sha1"] = sha1
+            if same and old.get("policy_sha1") == sha1 and "trained" in old:
+                row["trained"] = old["trained"]
+            else:
+                row["trained"] = evaluate_agent(scene, f"ppo:{policy}", variant, c["threshold"], episodes, worlds,
+                                                device=device)
+                w = waiting_time(scene, f"ppo:{policy}", shield="risk",
+                                 shield_options={"variant": variant, "threshold": c["threshold"]}, task="reach",
+                                 worlds=min(worlds, 64), seconds=seconds, safe_for=3.0, device=device)
+                row["trained"]["wait"] = dataclasses.asdict(w) | {"text": w.text()}
         rows.append(row)
-        path = Path(out) / "table_5_1.json"
-        path.write_text(json.dumps(rows, indent=1) + "\n")
+        path.write_text(json.dumps(rows + [before[k] for k in keys[i + 1:] if k in before], indent=1) + "\n")
         if progress is not None:
             progress(i + 1, len(keys))
     return rows
