@@ -17,14 +17,15 @@ import numpy as np
 import warp as wp
 
 STATIC_SCENES = ("three_iiwas", "one_iiwa", "two_iiwas", "armar6")  # the braking parts: every static scene
-PARTS = ("braking", "env", "kinematic", "distance", "certified", "dynamic", "train", "learned_backup")
+PARTS = ("braking", "env", "kinematic", "distance", "certified", "dynamic", "train", "learned_backup", "risk")
 
 # World counts per part: "full" on the GPU; "tiny" runs the same code paths (the same kernels, defined in the
 # same order) in seconds, for compiling the kernels ahead of time on a CPU.
 SIZES = {
     "full": {"kinematic": (1, 4096, 65536, 1048576, 4194304), "distance": (1, 4096, 65536),
              "braking": (1, 4096, 16384, 65536), "env": (1, 64, 4096, 65536), "certified": (1, 4096, 16384, 65536),
-             "dynamic": (1, 64, 4096), "train": (1, 1024, 4096, 16384), "learned_backup": (1, 4096)},
+             "dynamic": (1, 64, 4096), "train": (1, 1024, 4096, 16384), "learned_backup": (1, 4096),
+             "risk": (4096,)},
     "tiny": {part: (1,) for part in PARTS},
 }
 
@@ -168,9 +169,22 @@ def _learned_backup(device, worlds, min_seconds, report):
                   f"per decision, real-time ratio per world {r.real_time_ratio:.2e}", flush=True)
 
 
+def _risk(device, worlds, min_seconds, report):
+    """The risk shield (Table 5.4): computation time over trajectory time per world, every variant, with the
+    mapping alone and the learned backup at N = 20 measured beside it (`benchmark.perf.risk`)."""
+    from benchmark.perf import risk
+
+    for scene in ("space", "ball", "human"):
+        rows = risk.run(scene, worlds=worlds, device=device, min_seconds=min_seconds)
+        report[f"risk_{scene}"] = [r.__dict__ for r in rows]
+        for r in rows:
+            print(f"risk {scene} {r.method:15s} W={r.worlds:>6}: {r.seconds_per_decision * 1e3:.2f} ms per decision, "
+                  f"real-time ratio per world {r.real_time_ratio:.2e}", flush=True)
+
+
 RUNNERS = {"kinematic": _kinematic, "distance": _distance, "braking": _braking, "env": _env,
            "certified": _certified, "dynamic": _dynamic, "train": _train,
-           "learned_backup": _learned_backup}
+           "learned_backup": _learned_backup, "risk": _risk}
 
 
 def run(parts, device: str, sizes: str = "full", min_seconds: float = 0.3, worlds=None) -> dict:
