@@ -183,3 +183,50 @@ def test_remove_rows_drops_only_the_named_configurations(tmp_path):
     rows = list(csv.DictReader(open(path)))
     assert [r["config_hash"] for r in rows] == [cfg_b.hash()] * 2
     assert runner.remove_rows(path, {"000000000000"}) == 0
+
+
+def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(tmp_path, monkeypatch):
+    """A rerun of Table 5.1 evaluates only what changed: a row whose q_Th and evaluation settings are the same keeps
+    its figures, a row whose committed policy file changed (SHA-1) is measured again, an interrupted run loses no
+    finished row."""
+    import json
+    import dataclasses
+
+    from benchmark import backup_study
+    from benchmark.risk import study
+
+    keys = [(s, r, v) for (s, r) in study.THESIS_5_1 for v in study.TABLE_5_1_VARIANTS]
+    (tmp_path / "risk_thresholds.json").write_text(json.dumps(
+        {f"{s}/{v}/{r:g}": {"threshold": 0.5, "rate": r / 100} for s, r, v in keys}))
+    policies = tmp_path / "policies"
+    monkeypatch.setattr(study, "POLICIES", policies)
+    scene, rate, variant = keys[0]
+    agent = policies / study.agent_name(scene, variant, rate) / "policy.pt"
+    agent.parent.mkdir(parents=True)
+    agent.write_bytes(b"first")
+    calls = []
+
+    def evaluate_agent(scene, agent, variant, threshold, episodes, worlds, device):
+        calls.append((scene, agent.split(":")[0], variant))
+        return {"targets_per_second": float(len(calls))}
+
+    @dataclasses.dataclass
+    class Wait:
+        collisions: int = 1
+
+        def text(self):
+            return "1 s"
+
+    monkeypatch.setattr(study, "evaluate_agent", evaluate_agent)
+    monkeypatch.setattr(backup_study, "waiting_time", lambda *a, **k: Wait())
+    first = study.table_5_1(tmp_path)
+    assert len(calls) == len(keys) + 1  # every random row and the one trained agent
+    calls.clear()
+    assert study.table_5_1(tmp_path) == first and calls == []
+    agent.write_bytes(b"second")  # a newly published agent: its trained figures are measured again, nothing else
+    again = study.table_5_1(tmp_path)
+    assert calls == [(scene, "ppo", variant)]
+    assert again[0]["random"] == first[0]["random"] and again[0]["trained"] != first[0]["trained"]
+    calls.clear()
+    study.table_5_1(tmp_path, episodes=100)  # other settings: everything again
+    assert len(calls) == len(keys) + 1
