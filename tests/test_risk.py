@@ -230,3 +230,22 @@ def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(
     calls.clear()
     study.table_5_1(tmp_path, episodes=100)  # other settings: everything again
     assert len(calls) == len(keys) + 1
+
+
+def test_table_5_4_puts_each_gpu_report_row_under_its_scene_and_worlds(tmp_path):
+    """The per-world GPU figures in Table 5.4 come from gpu_suite reports: each cell is the report's own ratio."""
+    import json
+    from types import SimpleNamespace
+
+    from benchmark.risk.study import markdown_table_5_4
+
+    report = {"machine": "a GPU", "risk_ball": [
+        {"scene": "ball", "method": m, "worlds": 4096, "seconds_per_decision": 0.01, "real_time_ratio": k * 1e-5}
+        for k, m in enumerate(("A", "B1", "B2a", "B2b", "kinematic", "learned_backup"), start=1)]}
+    path = tmp_path / "gpu.json"
+    path.write_text(json.dumps(report))
+    one = [SimpleNamespace(scene="ball", method="A", worlds=1, real_time_ratio=0.05)]
+    text = markdown_table_5_4(one, "a CPU", [path])
+    assert "| ball | 10.7 % / 5.00 % |" in text
+    assert "| ball | 4096 | 0.0010 % | 0.0020 % | 0.0030 % | 0.0040 % | 0.0050 % | 0.0060 % |" in text
+    assert "space | 4096" not in text and "a GPU" in text

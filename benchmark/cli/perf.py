@@ -208,6 +208,8 @@ def perf_risk(
     seconds: float = typer.Option(1.0, help="minimum timed seconds per row"),
     out: Path = typer.Option(None, help="also write the figures to this JSON file"),
     markdown: Path = typer.Option(None, help="also write Table 5.4 beside the thesis (one-world rows) to this file"),
+    gpu_report: list[Path] = typer.Option(None, help="gpu_suite JSON reports with its risk part (repeatable): their "
+                                                     "per-world GPU figures go into --markdown's table too"),
 ):
     """The risk shield's computation time over trajectory time per world (thesis Table 5.4), with peers."""
     from benchmark import machine
@@ -218,6 +220,9 @@ def perf_risk(
     bad = [x for x in names if x not in (*VARIANTS, *perf.PEERS)]
     if not names or bad:
         fail(f"--methods: unknown {', '.join(bad) or 'none given'}; valid: {', '.join((*VARIANTS, *perf.PEERS))}")
+    missing = [str(p) for p in gpu_report or () if not p.is_file()]
+    if missing:
+        fail(f"--gpu-report: no such file {', '.join(missing)}")
     rows = []
     for scene in scenes.split(","):
         check_scene(scene)
@@ -237,7 +242,7 @@ def perf_risk(
         from benchmark.risk.study import markdown_table_5_4
 
         markdown.parent.mkdir(parents=True, exist_ok=True)
-        markdown.write_text(markdown_table_5_4([r for r in rows if r.worlds == 1], where))
+        markdown.write_text(markdown_table_5_4([r for r in rows if r.worlds == 1], where, gpu_report or ()))
 
 
 def _horizons(text: str) -> list[int]:

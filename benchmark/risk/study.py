@@ -326,8 +326,9 @@ def markdown_table_5_1(rows: list[dict]) -> str:
 TABLES = ("5.1", "5.3")
 
 
-def markdown_table_5_4(rows, where: str) -> str:
-    """Table 5.4 from `benchmark.perf.risk` rows (one world): ours beside the thesis, per scene and variant."""
+def markdown_table_5_4(rows, where: str, gpu_reports=()) -> str:
+    """Table 5.4 from `benchmark.perf.risk` rows (one world): ours beside the thesis, per scene and variant; with
+    `gpu_reports` (gpu_suite JSON files with its risk part), the per-world figures on a GPU below."""
     lines = ["# Thesis Table 5.4 beside shieldbench", "",
              f"Computation time over trajectory time of a random agent behind the risk shield (the environment's step "
              f"included), one world. Thesis: one core of an i9-9900K; ours: {where}; `shieldbench perf risk "
@@ -347,6 +348,22 @@ def markdown_table_5_4(rows, where: str) -> str:
             r = by.get((scene, peer))
             cells.append(f"{100 * r.real_time_ratio:.2f} %" if r else "-")
         lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    gpu = [(Path(p).name, json.loads(Path(p).read_text())) for p in gpu_reports]
+    if gpu:
+        lines += ["", "Per world on one GPU (the issue's goal: the learned backup under 0.1 % of real time per world at "
+                  ">= 4096 worlds): computation time over trajectory time divided by the worlds stepped at once, from "
+                  "`python -m benchmark.perf.gpu_suite --parts risk [--worlds N]` (" +
+                  "; ".join(f"`results/perf/{name}`: {report['machine']}" for name, report in gpu) + ").", "",
+                  "| scene | worlds | A | B1 | B2a | B2b | mapping only | learned backup N = 20 |",
+                  "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for _, report in gpu:
+            found = {(r["scene"], r["method"], r["worlds"]): r for k, v in report.items() if k.startswith("risk_")
+                     for r in v}
+            for scene in SCENES:
+                for w in sorted({k[2] for k in found if k[0] == scene}):
+                    cells = [found.get((scene, m, w)) for m in (*VARIANTS, "kinematic", "learned_backup")]
+                    lines.append(f"| {scene} | {w} | " + " | ".join(
+                        f"{100 * r['real_time_ratio']:.4f} %" if r else "-" for r in cells) + " |")
     return "\n".join(lines) + "\n"
 
 
