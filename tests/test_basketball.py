@@ -290,3 +290,22 @@ def test_a_leaderboard_row_reports_baskets_as_its_targets_per_second():
     row = runner.run_row(cfg, seed=0)
     assert row["task"] == "basketball" and row["episodes"] == 4
     assert row["targets_per_second"] >= 0 and np.isfinite(row["targets_per_second"])
+
+
+def test_table_5_2_puts_a_trained_agent_beside_the_random_one_of_its_shield():
+    from benchmark.envs.basketball_study import markdown_table_5_2
+
+    def row(policy, shield, options, baskets, collisions):
+        return {"scene": "space", "policy": policy, "shield": shield, "options": options, "seconds": 100.0,
+                "baskets": baskets, "collisions": collisions, "adjustment_rate": 0.1, "wall_s": 5.0,
+                "baskets_per_second": baskets / 100.0,
+                "time_until_collision": 100.0 / collisions if collisions else float("inf")}
+
+    text = markdown_table_5_2([row("random", "risk", {"variant": "A"}, 2, 4),
+                               row("ppo:agent.pt", "risk", {"variant": "A"}, 30, 0),
+                               row("random", "learned_backup", {}, 1, 1)])
+    risk = next(line for line in text.splitlines() if line.startswith("| space | risk"))
+    assert "0.007 / 0.020 | 831.5 s / 25.0 s (4 collisions)" in risk
+    assert "1.84 / 0.300 | > 20 000 s / > 100 s (0 collisions)" in risk and "agent.pt" in risk
+    backup = next(line for line in text.splitlines() if line.startswith("| space | learned_backup"))
+    assert "not trained yet" in backup

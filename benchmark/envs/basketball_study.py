@@ -86,6 +86,52 @@ def measure(scene: str, policy: str = "random", shield: str = "learned_backup", 
                    wall_s=time.perf_counter() - started)
 
 
+def _when(row: dict) -> str:
+    return f"{row['time_until_collision']:.1f} s" if row["collisions"] else f"> {row['seconds']:.0f} s"
+
+
+def markdown_table_5_2(rows: list[dict]) -> str:
+    """Table 5.2 beside the thesis from `--json` rows: per scene and shield (with its options) the random agent's
+    figures and, where measured, the trained agent's (a row whose policy is "ppo:PATH"; the latest of each)."""
+    def key(r):
+        return r["scene"], r["shield"], json.dumps(r.get("options", {}), sort_keys=True)
+
+    random, trained = {}, {}
+    for r in rows:
+        (random if r["policy"] == "random" else trained)[key(r)] = r
+    lines = ["# Thesis Table 5.2 beside shieldbench", "",
+             "The basketball task (`task=\"basketball\"`, `benchmark/envs/basketball.py`) in the space, ball and human "
+             "scenes behind the learned-backup shield (N = 20) and behind the risk shield (variant A, q_Th of Table "
+             "5.1's first operating point per scene, `results/thesis/risk_thresholds.json`); 64 worlds, seed 0, the "
+             "simulated time of all worlds together in the last column (the CPU's wall-clock beside it). Baskets per second and the time until a collision (observed time over "
+             "collisions). Thesis / ours; the thesis' agents were trained with A. Rows: `table_5_2.jsonl` "
+             "(`python -m benchmark.envs.basketball_study --scene S --policy P --shield SHIELD [--shield-option "
+             "...] --worlds 64 --seconds 120 --json results/thesis/table_5_2.jsonl`); this file: `python -m "
+             "benchmark.envs.basketball_study --render results/thesis/table_5_2.md --json "
+             "results/thesis/table_5_2.jsonl`.", "",
+             "| scene | shield | random agent: baskets/s | random agent: time until collision | adjustment rate | "
+             "trained agent: baskets/s | trained agent: time until collision | trained: adjustment rate | agent | "
+             "simulated in wall-clock (random; trained) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for k in sorted(set(random) | set(trained), key=lambda k: (k[1], list(THESIS_5_2).index(k[0])
+                                                                  if k[0] in THESIS_5_2 else 99, k[2])):
+        scene, shield, options = k
+        thesis = THESIS_5_2.get(scene, ("-", "-", "-", "-"))
+        r, t = random.get(k), trained.get(k)
+        opts = json.loads(options)
+        label = shield + (f" ({', '.join(f'{a}={b}' for a, b in opts.items())})" if opts else "")
+        lines.append(
+            f"| {scene} | {label} | {thesis[0]} / " + (f"{r['baskets_per_second']:.3f}" if r else "-") +
+            f" | {thesis[1]} / " + (f"{_when(r)} ({r['collisions']} collisions)" if r else "-") +
+            " | " + (f"{100 * r['adjustment_rate']:.1f} %" if r else "-") +
+            f" | {thesis[2]} / " + (f"{t['baskets_per_second']:.3f}" if t else "not trained yet") +
+            f" | {thesis[3]} / " + (f"{_when(t)} ({t['collisions']} collisions)" if t else "-") +
+            " | " + (f"{100 * t['adjustment_rate']:.1f} %" if t else "-") +
+            " | " + (t["policy"].removeprefix("ppo:") if t else "-") + " | " +
+            "; ".join(f"{x['seconds']:.0f} s in {x['wall_s']:.0f} s" for x in (r, t) if x) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m benchmark.envs.basketball_study")
     p.add_argument("--scene", action="append", help="space, ball, human (repeatable; default all three)")
@@ -97,7 +143,15 @@ def main(argv=None):
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--device", default="cpu")
     p.add_argument("--json", default=None, help="append the figures to this JSON-lines file")
+    p.add_argument("--render", default=None, help="only write Table 5.2 (markdown) from --json's rows to this file")
     args = p.parse_args(argv)
+    if args.render:
+        if not args.json:
+            p.error("--render needs --json, the rows to render")
+        rows = [json.loads(line) for line in open(args.json) if line.strip()]
+        with open(args.render, "w") as out:
+            out.write(markdown_table_5_2(rows))
+        return 0
     import warp as wp
 
     wp.config.quiet = True
