@@ -90,8 +90,9 @@ def test_exported_policy_round_trip_and_layout_check(tmp_path):
         make_policy(f"ppo:{tmp_path / 'missing.pt'}", env)
 
 
-# the task agents' policies (the trained human's, human-*, drives the human: tests/test_human_reach.py)
-COMMITTED = sorted(p for p in (REPO / "results" / "policies").glob("*/policy.pt") if not p.parent.name.startswith("human-"))
+# the robots' policies (the trained human's own, human-reach-*, drives the human: tests/test_human_reach.py)
+COMMITTED = sorted(p for p in (REPO / "results" / "policies").glob("*/policy.pt")
+                   if not p.parent.name.startswith("human-reach-"))
 
 
 @pytest.mark.parametrize("path", COMMITTED, ids=[p.parent.name for p in COMMITTED])
