@@ -107,7 +107,7 @@ def play(scene: str, shield: str, policy: str, viewer: str = "file", out: Path |
             show.log_state(state)
             for c, name in enumerate(("self", "static")):
                 k = int(pair[i, c])
-                caps = _pair_capsules(pairs, c, k)
+                caps = pairs.pair_capsules(k)
                 if not caps:
                     continue
                 starts = wp.array(np.array([p0[i, j] for j in caps], np.float32), dtype=wp.vec3)
@@ -144,18 +144,3 @@ def _draw_basketball(show, view, s: float):
     points = balls if len(balls) else np.zeros((1, 3))
     show.log_points("balls", wp.array(points.astype(np.float32), dtype=wp.vec3), BALL_DRAW_RADIUS, (0.85, 0.35, 0.1),
                     hidden=not len(balls))
-
-
-def _pair_capsules(pairs, category: int, k: int) -> list[int]:
-    """The capsules of pair k of a category, as `min_distances_kernel` numbers them (self: capsule-capsule;
-    static: capsule-box, then capsule-floor, after the capsule-capsule pairs)."""
-    if k < 0:
-        return []
-    n_cc = len(pairs.capsule_capsule)
-    if category == 0:
-        return [int(x) for x in pairs.capsule_capsule[k]] if k < n_cc else []
-    k -= n_cc
-    if k < len(pairs.capsule_box):
-        return [int(pairs.capsule_box[k][0])]
-    k -= len(pairs.capsule_box)
-    return [int(pairs.capsule_floor[k][0])] if k < len(pairs.capsule_floor) else []

@@ -61,6 +61,19 @@ class PairLists:
         return PairLists(self.capsule_capsule[keep], self.capsule_capsule_category[keep], self.capsule_box,
                          self.capsule_floor, self.capsule_moving[:0])
 
+    def pair_capsules(self, k: int) -> list[int]:
+        """The scene capsules of pair number k as `min_distances_kernel` numbers the pairs (capsule-capsule, then
+        capsule-box, capsule-floor, capsule-moving): both capsules of a capsule-capsule pair, the one capsule of
+        the others; [] for k = -1 (a category without pairs)."""
+        if k < 0:
+            return []
+        for rows, both in ((self.capsule_capsule, True), (self.capsule_box, False), (self.capsule_floor, False),
+                           (self.capsule_moving, False)):
+            if k < len(rows):
+                return [int(x) for x in rows[k]] if both else [int(rows[k][0])]
+            k -= len(rows)
+        raise IndexError("pair number beyond the scene's pair lists")
+
     def counts(self) -> dict:
         cc = self.capsule_capsule_category
         return {"self": int(np.sum(cc == SELF)), "static": len(self.capsule_box) + len(self.capsule_floor),
@@ -205,6 +218,7 @@ def min_distances_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1:
         if d < best_static:
             best_static = d
             arg_static = n_cc + n_cb + k
+    n_before_cm = n_cc + n_cb + geo.cf.shape[0]  # the numbering of the docstring: the rigid moving pairs come last
     for k in range(geo.cm.shape[0]):
         i = geo.cm[k][0]
         m = geo.cm[k][1]
@@ -213,7 +227,7 @@ def min_distances_kernel(geo: GeometryArrays, p0: wp.array2d(dtype=wp.vec3), p1:
                         - geo.capsule_radius[i] - moving_radius[pose, m])
         if d < best_moving:
             best_moving = d
-            arg_moving = k
+            arg_moving = n_before_cm + k
     out_distance[pose, SELF] = best_self
     out_distance[pose, STATIC] = best_static
     out_distance[pose, MOVING] = best_moving

@@ -251,3 +251,48 @@ def test_bad_names_and_world_counts():
     s = scenes.make("one_iiwa", fidelity="kinematic")
     with pytest.raises(ValueError, match=r"q: expected shape \(W, S, 7\)"):
         s.distances(np.zeros((2, 6), np.float32))
+
+
+@pytest.mark.parametrize("name", ["ball", "human", "one_iiwa"])
+def test_the_reported_pair_attains_the_reported_distance(built, name):
+    """Every category's pair number decodes (PairLists.pair_capsules, the kernel's numbering: capsule-capsule,
+    capsule-box, capsule-floor, capsule-moving) to capsules whose own distance, from the float64 reference, is the
+    reported minimum; the rigid moving pairs are numbered after all the others."""
+    from scenes import distance_reference as ref
+
+    s = _scene(built, name, worlds=8, seed=2)
+    if s.moving is not None:
+        s.moving.reset()
+    rng = np.random.default_rng(11)
+    low, high = s.position_range()
+    q = rng.uniform(low, high, (8, 6, s.num_joints)).astype(np.float32)
+    moving = None if s.moving is None or not s.moving.num_rigid else s.moving.rigid_capsules_at(np.linspace(0, 0.5, 6))
+    d = s.distances(q, moving=moving).numpy()
+    p0, p1 = (x.numpy() for x in s.capsule_positions(q))
+    pairs, n_cc = s.pairs, len(s.pairs.capsule_capsule)
+    n_before_moving = n_cc + len(pairs.capsule_box) + len(pairs.capsule_floor)
+    def capsule_gap(a0, a1, ra, b0, b1, rb):  # one pair through the vectorised reference
+        return ref.capsule_capsule_distance(*(np.asarray(x, np.float64)[None] for x in (a0, a1, ra, b0, b1, rb)))[0]
+
+    checked = 0
+    for w in range(8):
+        for i in range(6):
+            for c, name_c in enumerate(collision.CATEGORIES):
+                k = int(d[f"{name_c}_pair"][w, i])
+                if k < 0:
+                    continue
+                caps = pairs.pair_capsules(k)
+                assert caps, (name_c, k)
+                if name_c == "moving" and k >= n_before_moving:  # a ball: rigid, its capsule given per pose
+                    m0, m1, mr = (x.numpy()[w, i, 0] for x in moving)
+                    a = caps[0]
+                    got = capsule_gap(p0[w, i, a], p1[w, i, a], s.capsules.radius[a], m0, m1, mr)
+                    np.testing.assert_allclose(got, d["moving"][w, i], atol=2e-5)
+                    checked += 1
+                elif k < n_cc:
+                    a, b = caps
+                    got = capsule_gap(p0[w, i, a], p1[w, i, a], s.capsules.radius[a], p0[w, i, b], p1[w, i, b],
+                                      s.capsules.radius[b])
+                    np.testing.assert_allclose(got, d[name_c][w, i], atol=2e-5)
+                    checked += 1
+    assert checked >= 8 * 6
