@@ -168,6 +168,40 @@ def collision_free_share(scene: str, agent: str, episodes: int = 1000, seed: int
     return free / episodes
 
 
+def hits_by_link(scene: str, agent: str, worlds: int = 250, steps: int = 60, seed: int = 5) -> dict:
+    """Where the collisions of backup-task episodes (as Table 4.7 A) happen: per scene capsule, how often the moving
+    obstacles hit it (the closest moving pair at the collision's worst sample), and how many collisions involve
+    no moving obstacle. A diagnostic for backup policies: a hit on a capsule that no joint motion moves far
+    (the iiwa's base links) cannot be evaded by any policy. `scripts/hits_by_link.py`."""
+    import collections
+
+    from benchmark.agents import make_policy
+    from benchmark.envs import make_env
+
+    env = make_env(scene, task="backup", shield="kinematic", num_worlds=worlds, seed=seed, device="cpu",
+                   episode_seconds=2.0, judge_samples=6)
+    policy = make_policy(agent, env, seed=seed + 1)
+    names, pairs = env.scene.capsules.names, env.scene.pairs
+    hits, other = collections.Counter(), collections.Counter()
+    episodes = free = 0
+    obs = env.observe()
+    env.keep_finished = False
+    for _ in range(steps):
+        obs, _, terminated, _, info = env.step(policy(obs))
+        d = info["distances"].numpy()
+        ended = np.nonzero(terminated.numpy())[0]
+        worst = np.argmin(d["moving"][ended], axis=1)  # the sample where the moving obstacles came closest
+        hit = d["moving"][ended, worst] < 0
+        for k in d["moving_pair"][ended[hit], worst[hit]]:
+            hits[" / ".join(names[c] for c in pairs.pair_capsules(int(k)))] += 1
+        self_hit = d["self"][ended[~hit]].min(axis=1) < 0
+        other.update({"self": int(self_hit.sum()), "static": int((~self_hit).sum())})
+        episodes += len(info["episodes"])
+        free += int((~info["episodes"].collided.any(axis=1)).sum())
+    return {"episodes": episodes, "collision_free": free / max(episodes, 1), "moving_hits": dict(hits.most_common()),
+            "other_collisions": dict(other)}
+
+
 def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int = 64, progress=None,
               scenes=SCENES) -> list[dict]:
     """The rows of `scenes` (evaluated afresh) and those of the other scenes stored in OUT/table_4_7.json."""

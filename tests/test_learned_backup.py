@@ -271,3 +271,16 @@ def test_perf_learned_backup_measures_both_rollouts_in_one_run(tmp_path):
     assert [r["rollout"] for r in rows] == ["loop", "fused"] and all(r["seconds_per_decision"] > 0 for r in rows)
     result = CliRunner().invoke(app, ["perf", "learned-backup", "--rollout", "unrolled"])
     assert result.exit_code == 2 and "--rollout" in result.output
+
+
+def test_hits_by_link_accounts_for_every_collided_episode():
+    """The diagnostic of where the ball hits: every episode that ended in a collision is counted once, as a hit on
+    a named robot capsule or as a collision without the ball."""
+    from benchmark.backup_study import hits_by_link
+
+    r = hits_by_link("ball", "random", worlds=16, steps=25)
+    collided = round(r["episodes"] * (1 - r["collision_free"]))
+    assert r["episodes"] > 16 and collided > 0
+    assert sum(r["moving_hits"].values()) + sum(r["other_collisions"].values()) == collided
+    scene_capsules = set(make_env("ball", num_worlds=1).scene.capsules.names)
+    assert r["moving_hits"] and set(r["moving_hits"]) <= scene_capsules
