@@ -242,12 +242,6 @@ def evaluate_agent(scene: str, agent: str, variant: str, threshold: float, episo
                              worlds, seed, device)
 
 
-def _file_sha1(path: Path) -> str:
-    import hashlib
-
-    return hashlib.sha1(Path(path).read_bytes()).hexdigest()
-
-
 def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int = 900, seconds: float = 120.0,
               progress=None) -> list[dict]:
     """Table 5.1's rows: per scene, initial rate and variant (A, B2b) the calibrated q_Th, the random agent's
@@ -257,6 +251,7 @@ def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int =
     rewritten after every row; a rerun keeps a finished row's evaluations where they were measured the same way
     (same q_Th, episodes, worlds, device and, for the trained agent, the same policy file by SHA-1), so an
     interrupted run or a newly published agent costs only the rows that changed."""
+    from benchmark.agents.ppo import file_digest
     from benchmark.backup_study import waiting_time
 
     cal = thresholds(out, device)
@@ -278,7 +273,7 @@ def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int =
                                                                    episodes, worlds, device=device)}
         policy = POLICIES / agent_name(scene, variant, rate) / "policy.pt"
         if policy.is_file():
-            sha1 = _file_sha1(policy)
+            sha1 = file_digest(policy)
             row["agent"] = str(policy.relative_to(POLICIES.parent.parent))
             row["policy_sha1"] = sha1
             if same and old.get("policy_sha1") == sha1 and "trained" in old:
