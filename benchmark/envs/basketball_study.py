@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 import time
 
@@ -103,8 +104,9 @@ def markdown_table_5_2(rows: list[dict]) -> str:
              "The basketball task (`task=\"basketball\"`, `benchmark/envs/basketball.py`) in the space, ball and human "
              "scenes behind the learned-backup shield (N = 20) and behind the risk shield (variant A, q_Th of Table "
              "5.1's first operating point per scene, `results/thesis/risk_thresholds.json`); 64 worlds, seed 0, the "
-             "simulated time of all worlds together in the last column (the CPU's wall-clock beside it). Baskets per second and the time until a collision (observed time over "
-             "collisions). Thesis / ours; the thesis' agents were trained with A. Rows: `table_5_2.jsonl` "
+             "simulated time of all worlds together in the last column (the CPU's wall-clock beside it). Baskets per "
+             "second and the time until a collision (observed time over collisions). Thesis / ours; the thesis' "
+             "agents were trained with A. Rows: `table_5_2.jsonl` "
              "(`python -m benchmark.envs.basketball_study --scene S --policy P --shield SHIELD [--shield-option "
              "...] --worlds 64 --seconds 120 --json results/thesis/table_5_2.jsonl`); this file: `python -m "
              "benchmark.envs.basketball_study --render results/thesis/table_5_2.md --json "
@@ -146,8 +148,8 @@ def main(argv=None):
     p.add_argument("--render", default=None, help="only write Table 5.2 (markdown) from --json's rows to this file")
     args = p.parse_args(argv)
     if args.render:
-        if not args.json:
-            p.error("--render needs --json, the rows to render")
+        if not args.json or not os.path.isfile(args.json):
+            p.error(f"--render needs --json, an existing file of rows to render (got {args.json!r})")
         rows = [json.loads(line) for line in open(args.json) if line.strip()]
         with open(args.render, "w") as out:
             out.write(markdown_table_5_2(rows))
