@@ -15,6 +15,8 @@ import math
 import shutil
 from pathlib import Path
 
+import numpy as np
+
 from benchmark import velocity_max
 
 POLICIES_DIR = Path("results/policies")
@@ -35,15 +37,21 @@ class Row:
     adjustment_pct: float
     shield: str = "braking"
     seed: int = 0
+    # further training seeds whose agents (when committed) join the row: the variance over seeds (issue 13 asks
+    # for three seeds of one iiwa); the row's other figures are those of `seed`
+    more_seeds: tuple = ()
 
     @property
     def name(self) -> str:
         """The policy's folder under results/policies/."""
-        return f"{self.scene}-{self.targets}-{self.shield}-s{self.seed}"
+        return self.seed_name(self.seed)
+
+    def seed_name(self, seed: int) -> str:
+        return f"{self.scene}-{self.targets}-{self.shield}-s{seed}"
 
 
 TABLE_4_3 = (
-    Row("one iiwa, single target", "one_iiwa", "single", 1.11, (1.11,), 0.88, 1.6),
+    Row("one iiwa, single target", "one_iiwa", "single", 1.11, (1.11,), 0.88, 1.6, more_seeds=(1, 2)),
     Row("two iiwas, alternating", "two_iiwas", "alternating", 1.05, (0.52, 0.53), 0.65, 2.3),
     Row("two iiwas, simultaneous", "two_iiwas", "simultaneous", 1.31, (0.26, 1.05), 0.62, 3.1),
     Row("three iiwas, alternating", "three_iiwas", "alternating", 0.63, (0.21, 0.21, 0.21), 0.71, 5.1),
@@ -75,18 +83,21 @@ class Ablation:
 
 _TORQUE_60 = (("measure_torque", True), ("torque_limit_scale", 0.6))  # Table 4.5: tau_max reduced by 40 %
 _TORQUE_CHECK_60 = (("torque_check", True), ("torque_scale", 0.6))
+_ACTUAL = (("fidelity", "dynamic"),)  # "actual values": the robot simulated with its drives, judged as it moves
 _UNSHIELDED = "an agent trained with the kinematic shield only (no collision avoidance), reward on the actual " \
               "robot (dynamic fidelity)"
 TABLE_4_4 = (  # ARMAR-6, simultaneous targets
     Ablation("random agent, no collision avoidance", "armar6", "simultaneous", "random", "kinematic", 0.01, 75.0,
              None),
-    Ablation("trained and evaluated without collision avoidance, actual values", "armar6", "simultaneous", None,
-             "kinematic", 2.32, 64.8, None, needs=_UNSHIELDED),
-    Ablation("trained without, evaluated with collision avoidance, actual values", "armar6", "simultaneous", None,
-             "braking", 1.86, 0.0, 23.0, needs=_UNSHIELDED),
-    Ablation("trained and evaluated with collision avoidance, actual values", "armar6", "simultaneous", None,
-             "braking", 2.01, 0.0, 9.1, needs="an agent trained behind the braking shield under dynamic fidelity, "
-                                              "reward on the actual robot"),
+    Ablation("trained and evaluated without collision avoidance, actual values", "armar6", "simultaneous",
+             "armar6-simultaneous-kinematic-dynamic-s0", "kinematic", 2.32, 64.8, None, env_options=_ACTUAL,
+             needs=_UNSHIELDED),
+    Ablation("trained without, evaluated with collision avoidance, actual values", "armar6", "simultaneous",
+             "armar6-simultaneous-kinematic-dynamic-s0", "braking", 1.86, 0.0, 23.0, env_options=_ACTUAL,
+             needs=_UNSHIELDED),
+    Ablation("trained and evaluated with collision avoidance, actual values", "armar6", "simultaneous",
+             "armar6-simultaneous-braking-dynamic-s0", "braking", 2.01, 0.0, 9.1, env_options=_ACTUAL,
+             needs="an agent trained behind the braking shield under dynamic fidelity, reward on the actual robot"),
     Ablation("trained and evaluated with collision avoidance, setpoints", "armar6", "simultaneous",
              "armar6-simultaneous-braking-s0", "braking", 2.20, 0.0, 7.0),
 )
@@ -141,7 +152,8 @@ def policy_name(env: dict) -> str:
     if env["task"] == "backup":  # the learned backup of a moving-obstacle scene (benchmark.agents.backup)
         return f"{env['scene']}-backup-s{env['seed']}"
     what = env["targets"] if env["task"] == "reach" else f"{env['task']}-{round(1 / env['dt'])}hz"
-    return f"{env['scene']}-{what}-{env['shield']}-s{env['seed']}"
+    dynamic = "-dynamic" if env.get("fidelity") == "dynamic" else ""  # Table 4.4 trains on the actual robot too
+    return f"{env['scene']}-{what}-{env['shield']}{dynamic}-s{env['seed']}"
 
 
 def publish(run_dir: Path, root: Path = POLICIES_DIR, name: str | None = None) -> Path:
@@ -178,10 +190,16 @@ def evaluate(table: str, out: Path = THESIS_DIR, device: str = "cpu", worlds: in
     for row in TABLES[table]:
         path = policy_file(row, root)
         entry = {"row": row, "ours": None, "policy": path}
-        if path.is_file():
-            cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=f"ppo:{path}",
+        entry["seeds"] = []  # (seed, result row) of every committed seed, `row.seed` first
+        for seed in (row.seed, *row.more_seeds):
+            seed_path = root / row.seed_name(seed) / "policy.pt"
+            if not seed_path.is_file():
+                continue
+            cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=f"ppo:{seed_path}",
                                         targets=row.targets, episodes=episodes, worlds=worlds, device=device)
-            entry["ours"] = _evaluated_row(cfg, out, progress)
+            entry["seeds"].append((seed, _evaluated_row(cfg, out, progress)))
+        if path.is_file():
+            entry["ours"] = entry["seeds"][0][1]
             summary = path.parent / "summary.json"
             entry["budget"] = json.loads(summary.read_text()) if summary.is_file() else None
         results.append(entry)
@@ -282,8 +300,10 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
                    "the torques the setpoints need (inverse dynamics at the judge's 24 poses per step) against "
                    "0.6 tau_max"}[table]
     lines = [f"# Thesis Table {table} beside shieldbench", "",
-             f"Thesis: Table {table} ({what}; 900 episodes of 8 s). Ours: 900 episodes of 8 s, kinematic fidelity, "
-             f"judged at 24 poses per step; regenerate with `shieldbench thesis --table {table}`.", "",
+             f"Thesis: Table {table} ({what}; 900 episodes of 8 s). Ours: 900 episodes of 8 s, judged at 24 poses per "
+             "step, kinematic fidelity (the setpoints) except the rows on actual values (dynamic fidelity: the robot "
+             f"simulated with its drives and judged as it moves); regenerate with `shieldbench thesis --table {table}`.",
+             "",
              f"| configuration | target points/s: thesis / ours | episodes with collision: thesis / ours | {third}: "
              "thesis / ours | agent (ours) |",
              "| --- | --- | --- | --- | --- |"]
@@ -291,7 +311,8 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
     for e in results:
         row, ours = e["row"], e["ours"]
         if ours is None:
-            missing = row.needs or f"no policy in results/policies/{row.agent}/"
+            missing = f"{row.needs} (`results/policies/{row.agent}/`)" if row.needs else \
+                f"no policy in results/policies/{row.agent}/"
             lines.append(f"| {row.label} | {row.thesis_targets:.2f} / - | {pct(row.thesis_collisions_pct)} / - | "
                          f"{pct(row.thesis_third_pct)} / - | not trained yet: {missing} |")
             continue
@@ -304,6 +325,16 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
                      f"{pct(row.thesis_collisions_pct)} / {100 * ours['collision_any']:.1f} % | "
                      f"{pct(row.thesis_third_pct)} / {mine} | {agent} |")
     return "\n".join(lines) + "\n"
+
+
+def _over_seeds(entry: dict) -> str:
+    """Target points/s over the row's committed seeds (mean and sample standard deviation), when it has several."""
+    seeds = entry.get("seeds") or []
+    if len(seeds) < 2:
+        return ""
+    values = np.array([float(r["targets_per_second"]) for _, r in seeds])
+    each = ", ".join(f"s{seed} {float(r['targets_per_second']):.2f}" for seed, r in seeds)
+    return f" (over {len(seeds)} seeds {values.mean():.2f} ± {values.std(ddof=1):.2f}: {each})"
 
 
 def markdown(table: str, results: list[dict]) -> str:
@@ -335,7 +366,8 @@ def markdown(table: str, results: list[dict]) -> str:
         budget = (f"{b['env_steps']:.2e} env steps, {b['wall_clock_s'] / 60:.0f} min on {b['device']}"
                   if b else "-")
         closest = f"{ours['closest_distance_min'] * 100:.2f} (mean {ours['closest_distance'] * 100:.2f})"
-        lines.append(f"| {row.label} | {row.total:.2f} / {ours['targets_per_second']:.2f} | {thesis_arms} / {arms} | "
+        lines.append(f"| {row.label} | {row.total:.2f} / {ours['targets_per_second']:.2f}{_over_seeds(e)} | "
+                     f"{thesis_arms} / {arms} | "
                      f"{row.closest_cm:.2f} / {closest} | {row.adjustment_pct:.1f} % / "
                      f"{ours['adjustment_rate'] * 100:.1f} % | {ours['collision_any'] * 100:.1f} % | {budget} |")
     return "\n".join(lines) + "\n"

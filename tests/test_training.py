@@ -175,3 +175,17 @@ def test_table_3_1_publishes_by_frequency_and_the_mapping_never_violates(tmp_pat
     assert unshielded.violation_rate > 0.5 and unshielded.max_velocity > 1.0
     with pytest.raises(ValueError, match="frequency"):
         velocity_max.run_policy("random", 0, "kinematic", trajectories=2)
+
+
+def test_table_4_3_states_the_spread_over_seeds_and_dynamic_agents_have_their_own_name():
+    from benchmark import thesis
+
+    row = {"targets_per_second": 1.2}
+    seeds = [(0, row), (1, {"targets_per_second": 1.0}), (2, {"targets_per_second": 1.4})]
+    assert thesis._over_seeds({"seeds": seeds}) == " (over 3 seeds 1.20 ± 0.20: s0 1.20, s1 1.00, s2 1.40)"
+    assert thesis._over_seeds({"seeds": seeds[:1]}) == ""
+    env = {"scene": "armar6", "task": "reach", "targets": "simultaneous", "shield": "braking", "seed": 0}
+    assert thesis.policy_name(env | {"fidelity": "kinematic"}) == "armar6-simultaneous-braking-s0"
+    assert thesis.policy_name(env | {"fidelity": "dynamic"}) == "armar6-simultaneous-braking-dynamic-s0"
+    assert {r.agent for r in thesis.TABLE_4_4 if dict(r.env_options).get("fidelity") == "dynamic"} == {
+        "armar6-simultaneous-kinematic-dynamic-s0", "armar6-simultaneous-braking-dynamic-s0"}
