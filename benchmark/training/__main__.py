@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 
-def main(argv=None):
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m benchmark.training")
     p.add_argument("--scene", default="one_iiwa")
     p.add_argument("--task", default="reach")
@@ -34,7 +34,11 @@ def main(argv=None):
     p.add_argument("--kernel-cache", type=Path, default=None)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--resume", action="store_true")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
     import warp as wp
 
     wp.config.quiet = True

@@ -1,0 +1,38 @@
+"""The GPU job lists (scripts/gpu_jobs/*.txt, run by scripts/gpu_train_jobs.sh): device time is scarce, so what a
+list asks for is checked here, on the CPU, before it travels."""
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from benchmark.perf.cuda_cache import training_jobs
+from benchmark.training.__main__ import build_parser
+
+ROOT = Path(__file__).resolve().parents[1]
+JOB_LISTS = sorted((ROOT / "scripts" / "gpu_jobs").glob("*.txt"))
+THRESHOLDS = json.loads((ROOT / "results" / "thesis" / "risk_thresholds.json").read_text())
+
+
+@pytest.mark.parametrize("path", JOB_LISTS, ids=lambda p: p.name)
+def test_every_job_parses_and_risk_jobs_use_the_calibrated_threshold(path):
+    jobs = training_jobs(path)
+    assert jobs and len({name for name, _ in jobs}) == len(jobs), "run names must be unique"
+    for name, words in jobs:
+        args = build_parser().parse_args([*words, "--out", f"runs/gpu/{name}"])
+        assert f"-s{args.seed}" in name, f"{name}: the run name states another seed than --seed {args.seed}"
+        options = dict(o.split("=", 1) for o in args.shield_option)
+        rate = re.search(r"-([\d.]+)pct-", name)
+        if args.shield == "risk" and rate:  # a Table 5.1 row: q_Th calibrated for its scene, variant and rate
+            entry = THRESHOLDS[f"{args.scene}/{options['variant']}/{rate.group(1)}"]
+            assert float(options["threshold"]) == pytest.approx(entry["threshold"]), name
+
+
+def test_a_line_without_training_arguments_is_refused(tmp_path):
+    bad = tmp_path / "jobs.txt"
+    bad.write_text("# a comment\nok-run --scene one_iiwa\nforgot-the-arguments\n")
+    with pytest.raises(ValueError, match=r"jobs.txt:3: expected a run name and then training arguments"):
+        training_jobs(bad)
+    bad.write_text("# only a comment\nrun --scene ball --shield-option 'variant=A'  # trailing comment\n")
+    assert training_jobs(bad) == [("run", ["--scene", "ball", "--shield-option", "variant=A"])]
