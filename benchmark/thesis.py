@@ -156,10 +156,11 @@ def policy_name(env: dict) -> str:
     return f"{env['scene']}-{what}-{env['shield']}{dynamic}-s{env['seed']}"
 
 
-def publish(run_dir: Path, root: Path = POLICIES_DIR, name: str | None = None) -> Path:
+def publish(run_dir: Path, root: Path = POLICIES_DIR, name: str | None = None, command: str | None = None) -> Path:
     """Copy a finished training run's policy, config and learning curve to results/policies/<name>/ (small files
     only: no checkpoints, no TensorBoard logs); `name` defaults to `policy_name` (Table 5.1's agents name their
-    initial adjustment rate: benchmark.risk.study.agent_name). Returns the policy's new path."""
+    initial adjustment rate: benchmark.risk.study.agent_name); `command`, how the run was trained, goes into the
+    summary so that the agent is reproducible. Returns the policy's new path."""
     from benchmark.training import policy_file as pf
 
     run_dir = Path(run_dir)
@@ -172,7 +173,8 @@ def publish(run_dir: Path, root: Path = POLICIES_DIR, name: str | None = None) -
         shutil.copy2(run_dir / f, dest / f)
     summary = {k: meta[k] for k in ("iterations", "env_steps", "wall_clock_s")} | {
         "device": meta["provenance"]["device"], "machine": meta["provenance"]["machine"],
-        "seed": meta["provenance"]["seed"], "commit": meta["provenance"]["commit"]}
+        "seed": meta["provenance"]["seed"], "commit": meta["provenance"]["commit"]} | (
+        {"command": command} if command else {})
     (dest / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     return dest / "policy.pt"
 

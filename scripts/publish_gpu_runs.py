@@ -15,7 +15,7 @@ import shlex
 from pathlib import Path
 
 from benchmark import thesis
-from benchmark.perf.cuda_cache import training_jobs
+from benchmark.training import jobs
 
 
 def main():
@@ -26,22 +26,18 @@ def main():
     p.add_argument("--only", nargs="*", default=None, help="publish only these run names")
     p.add_argument("--root", type=Path, default=thesis.POLICIES_DIR)
     args = p.parse_args()
-    for name, words in training_jobs(args.jobs):
-        if args.only is not None and name not in args.only:
-            continue
+    for name, words in jobs.read(args.jobs, args.only):
         run = args.runs / name
         if not (run / "policy.pt").is_file():
             print(f"{name}: no policy.pt under {run}, skipped")
             continue
-        path = thesis.publish(run, root=args.root, name=name)
-        summary_file = path.parent / "summary.json"
-        summary = json.loads(summary_file.read_text())
-        summary["command"] = (
+        command = (
             f"python -m benchmark.training {shlex.join(words)} --device cuda --worlds 4096 --minutes M "
             f"--kernel-cache .gpu_cache/kernels --out runs/gpu/{name} [--resume], in device calls of {args.calls} "
             f"(bash scripts/gpu_train_jobs.sh OUT M {args.jobs} [--resume], with the job list's other trainings "
             f"sharing the GPU); then python scripts/publish_gpu_runs.py runs/gpu {args.jobs} --only {name}")
-        summary_file.write_text(json.dumps(summary, indent=1) + "\n")
+        path = thesis.publish(run, root=args.root, name=name, command=command)
+        summary = json.loads((path.parent / "summary.json").read_text())
         print(f"{name}: {summary['env_steps']:.3e} env steps, {summary['wall_clock_s'] / 60:.1f} min -> {path}")
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmark.perf.cuda_cache import training_jobs
+from benchmark.training import jobs
 from benchmark.training.__main__ import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -17,9 +17,9 @@ THRESHOLDS = json.loads((ROOT / "results" / "thesis" / "risk_thresholds.json").r
 
 @pytest.mark.parametrize("path", JOB_LISTS, ids=lambda p: p.name)
 def test_every_job_parses_and_risk_jobs_use_the_calibrated_threshold(path):
-    jobs = training_jobs(path)
-    assert jobs and len({name for name, _ in jobs}) == len(jobs), "run names must be unique"
-    for name, words in jobs:
+    listed = jobs.read(path)
+    assert listed and len({name for name, _ in listed}) == len(listed), "run names must be unique"
+    for name, words in listed:
         args = build_parser().parse_args([*words, "--out", f"runs/gpu/{name}"])
         assert f"-s{args.seed}" in name, f"{name}: the run name states another seed than --seed {args.seed}"
         options = dict(o.split("=", 1) for o in args.shield_option)
@@ -33,6 +33,9 @@ def test_a_line_without_training_arguments_is_refused(tmp_path):
     bad = tmp_path / "jobs.txt"
     bad.write_text("# a comment\nok-run --scene one_iiwa\nforgot-the-arguments\n")
     with pytest.raises(ValueError, match=r"jobs.txt:3: expected a run name and then training arguments"):
-        training_jobs(bad)
+        jobs.read(bad)
     bad.write_text("# only a comment\nrun --scene ball --shield-option 'variant=A'  # trailing comment\n")
-    assert training_jobs(bad) == [("run", ["--scene", "ball", "--shield-option", "variant=A"])]
+    assert jobs.read(bad) == [("run", ["--scene", "ball", "--shield-option", "variant=A"])]
+    assert jobs.read(bad, only=["run"]) == jobs.read(bad)
+    with pytest.raises(ValueError, match="no job named typo"):
+        jobs.read(bad, only=["typo"])
