@@ -40,6 +40,9 @@ class Row:
     # further training seeds whose agents (when committed) join the row: the variance over seeds (issue 13 asks
     # for three seeds of one iiwa); the row's other figures are those of `seed`
     more_seeds: tuple = ()
+    # the folder of `seed`'s agent at the further seeds' training budget, when the row's own agent trained longer:
+    # the spread over seeds compares agents of equal env steps, never a longer run against shorter ones
+    seed_at_their_budget: str = ""
 
     @property
     def name(self) -> str:
@@ -51,7 +54,8 @@ class Row:
 
 
 TABLE_4_3 = (
-    Row("one iiwa, single target", "one_iiwa", "single", 1.11, (1.11,), 0.88, 1.6, more_seeds=(1, 2)),
+    Row("one iiwa, single target", "one_iiwa", "single", 1.11, (1.11,), 0.88, 1.6, more_seeds=(1, 2),
+        seed_at_their_budget="one_iiwa-single-braking-s0-8min"),
     Row("two iiwas, alternating", "two_iiwas", "alternating", 1.05, (0.52, 0.53), 0.65, 2.3),
     Row("two iiwas, simultaneous", "two_iiwas", "simultaneous", 1.31, (0.26, 1.05), 0.62, 3.1),
     Row("three iiwas, alternating", "three_iiwas", "alternating", 0.63, (0.21, 0.21, 0.21), 0.71, 5.1),
@@ -192,16 +196,25 @@ def evaluate(table: str, out: Path = THESIS_DIR, device: str = "cpu", worlds: in
     for row in TABLES[table]:
         path = policy_file(row, root)
         entry = {"row": row, "ours": None, "policy": path}
-        entry["seeds"] = []  # (seed, result row) of every committed seed, `row.seed` first
-        for seed in (row.seed, *row.more_seeds):
-            seed_path = root / row.seed_name(seed) / "policy.pt"
+        entry["seeds"] = []  # (seed, result row, env steps) of every committed seed, `row.seed` first
+        more = [(seed, row.seed_name(seed)) for seed in row.more_seeds]
+        if any((root / name / "policy.pt").is_file() for _, name in more) and row.seed_at_their_budget:
+            first = (row.seed, row.seed_at_their_budget)  # the spread: agents of equal budget
+        else:
+            first = (row.seed, row.name)
+        for seed, name in (first, *more):
+            seed_path = root / name / "policy.pt"
             if not seed_path.is_file():
                 continue
             cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=f"ppo:{seed_path}",
                                         targets=row.targets, episodes=episodes, worlds=worlds, device=device)
-            entry["seeds"].append((seed, _evaluated_row(cfg, out, progress)))
+            summary = seed_path.parent / "summary.json"
+            steps = json.loads(summary.read_text()).get("env_steps") if summary.is_file() else None
+            entry["seeds"].append((seed, _evaluated_row(cfg, out, progress), steps))
         if path.is_file():
-            entry["ours"] = entry["seeds"][0][1]
+            cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=f"ppo:{path}",
+                                        targets=row.targets, episodes=episodes, worlds=worlds, device=device)
+            entry["ours"] = _evaluated_row(cfg, out, progress)  # stored: evaluated once, whatever `first` was
             summary = path.parent / "summary.json"
             entry["budget"] = json.loads(summary.read_text()) if summary.is_file() else None
         results.append(entry)
@@ -330,13 +343,21 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
 
 
 def _over_seeds(entry: dict) -> str:
-    """Target points/s over the row's committed seeds (mean and sample standard deviation), when it has several."""
+    """Target points/s over the row's committed seeds (mean and sample standard deviation) and their training
+    budget, when it has several."""
     seeds = entry.get("seeds") or []
     if len(seeds) < 2:
         return ""
-    values = np.array([float(r["targets_per_second"]) for _, r in seeds])
-    each = ", ".join(f"s{seed} {float(r['targets_per_second']):.2f}" for seed, r in seeds)
-    return f" (over {len(seeds)} seeds {values.mean():.2f} ± {values.std(ddof=1):.2f}: {each})"
+    values = np.array([float(r["targets_per_second"]) for _, r, _ in seeds])
+    each = ", ".join(f"s{seed} {float(r['targets_per_second']):.2f}" for seed, r, _ in seeds)
+    steps = [s for _, _, s in seeds]
+    if None in steps:
+        budget = ""
+    elif len(set(steps)) == 1:
+        budget = f" at {steps[0]:.2e} env steps each"
+    else:
+        budget = " at " + " / ".join(f"{s:.2e}" for s in steps) + " env steps"
+    return f" (over {len(seeds)} seeds{budget} {values.mean():.2f} ± {values.std(ddof=1):.2f}: {each})"
 
 
 def markdown(table: str, results: list[dict]) -> str:

@@ -183,9 +183,15 @@ def test_table_4_3_states_the_spread_over_seeds_and_dynamic_agents_have_their_ow
     from benchmark import thesis
 
     row = {"targets_per_second": 1.2}
-    seeds = [(0, row), (1, {"targets_per_second": 1.0}), (2, {"targets_per_second": 1.4})]
-    assert thesis._over_seeds({"seeds": seeds}) == " (over 3 seeds 1.20 ± 0.20: s0 1.20, s1 1.00, s2 1.40)"
+    seeds = [(0, row, 5), (1, {"targets_per_second": 1.0}, 5), (2, {"targets_per_second": 1.4}, 5)]
+    assert thesis._over_seeds({"seeds": seeds}) == (" (over 3 seeds at 5.00e+00 env steps each 1.20 ± 0.20: s0 1.20, "
+                                                    "s1 1.00, s2 1.40)")
     assert thesis._over_seeds({"seeds": seeds[:1]}) == ""
+    unequal = [(0, row, 7), *seeds[1:]]  # a budget that differs is stated, seed by seed
+    assert " at 7.00e+00 / 5.00e+00 / 5.00e+00 env steps 1.20" in thesis._over_seeds({"seeds": unequal})
+    # the row whose own agent trained longer compares the further seeds with seed 0 at their budget
+    one = thesis.TABLE_4_3[0]
+    assert one.more_seeds == (1, 2) and (thesis.POLICIES_DIR / one.seed_at_their_budget / "policy.pt").is_file()
     env = {"scene": "armar6", "task": "reach", "targets": "simultaneous", "shield": "braking", "seed": 0}
     assert thesis.policy_name(env | {"fidelity": "kinematic"}) == "armar6-simultaneous-braking-s0"
     assert thesis.policy_name(env | {"fidelity": "dynamic"}) == "armar6-simultaneous-braking-dynamic-s0"
