@@ -2,7 +2,8 @@
 long episode in many worlds and reports, per decision-step window, which pairs the collisions involve (self,
 static or moving, with the scene capsules), the robots' joint speed and the moving obstacles' distance; for the
 human scene also how close the human can come to each robot pose at all (random collision-free robot poses
-against random human poses within its joint limits: a pose no human pose touches is a place to hide).
+against random human poses within its joint limits: a pose no human pose touches is a place to hide), with the
+human where the scene stands it and, for comparison, farther off (--human-x).
 
     python scripts/backup_long_run.py --scene human --out results/diagnostics/human_backup_long_run.txt
 """
@@ -52,9 +53,34 @@ def long_run(scene: str, policy: str, worlds: int, seconds: float, seed: int, pr
     print(f"median distance to the moving obstacles (m), over the run: {np.median(moving_d):.3f}")
 
 
-def human_reach(robot_poses: int, human_poses: int, seed: int, print=print) -> None:
-    from benchmark.envs import make_env
+def human_reach(robot_poses: int, human_poses: int, seed: int, print=print, human_x: float | None = None) -> None:
+    """How close the human comes to random robot poses; human_x: stand it there instead (an experiment on the
+    scene, not the scene: its placement is replaced for this call only)."""
+    import dataclasses
+    import math
 
+    import scenes.scene
+    from benchmark.envs import make_env
+    from scenes.kinematics import Placement
+
+    catalog_spec = scenes.scene.scene_spec
+    if human_x is not None:
+        def moved(name):
+            spec = catalog_spec(name)
+            if name != "human":
+                return spec
+            z = spec.human.position[2]
+            return dataclasses.replace(spec, human=Placement((human_x, 0.0, z), math.pi))
+        scenes.scene.scene_spec = moved
+        scenes.scene.geometry.cache_clear()
+    try:
+        _human_reach(make_env, robot_poses, human_poses, seed, print, human_x)
+    finally:
+        scenes.scene.scene_spec = catalog_spec
+        scenes.scene.geometry.cache_clear()
+
+
+def _human_reach(make_env, robot_poses, human_poses, seed, print, human_x) -> None:
     env = make_env("human", task="backup", shield="kinematic", num_worlds=robot_poses, seed=seed, device="cpu")
     scene = env.scene
     q = scene.sample_poses(count=robot_poses, seed=seed + 3).numpy()
@@ -65,7 +91,9 @@ def human_reach(robot_poses: int, human_poses: int, seed: int, print=print) -> N
     humans = np.repeat(human_q[None].astype(np.float32), robot_poses, axis=0)
     d = scene.distances(wp.array(poses, dtype=wp.float32), human_q=wp.array(humans, dtype=wp.float32)).numpy()
     closest = d["moving"].min(axis=1)  # per robot pose, the human's closest approach over all its poses
-    print(f"human scene: {robot_poses} random collision-free robot poses against {human_poses} random human poses")
+    where = "as the scene stands it" if human_x is None else f"stood at x = {human_x} m instead (an experiment)"
+    print(f"human scene, the human {where}: {robot_poses} random collision-free robot poses against {human_poses} "
+          "random human poses")
     for t in (0.0, 0.05, 0.1, 0.3, 0.6):
         print(f"  share of robot poses the human never comes closer to than {t:.2f} m: {(closest > t).mean():.3f}")
     print(f"  the farthest any robot pose stays from every human pose: {closest.max():.3f} m")
@@ -78,6 +106,7 @@ def main():
     parser.add_argument("--worlds", type=int, default=128)
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--human-x", default="0.9,1.1", help="human scene: further x positions to stand the human at")
     parser.add_argument("--out", default=None, help="also write the report to this file (Warp's log stays out)")
     args = parser.parse_args()
     wp.config.quiet = True
@@ -93,6 +122,8 @@ def main():
              args.seconds, args.seed, print=report)
     if args.scene == "human":
         human_reach(500, 256, args.seed, print=report)
+        for x in (float(v) for v in args.human_x.split(",") if v.strip()):
+            human_reach(500, 256, args.seed, print=report, human_x=x)
     if args.out:
         with open(args.out, "w") as f:
             f.write("\n".join(lines) + "\n")
