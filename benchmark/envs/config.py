@@ -20,7 +20,7 @@ _PLURAL = {"task": "tasks", "targets": "target modes", "shield": "shields", "fid
 
 # Fields added after benchmark version 3's rows were stored, with their defaults: left out of the identity (and so
 # of the config hash) while they have them.
-_ADDED_LATER = {"torque_limit_scale": 1.0, "bookkeeping": "host"}
+_ADDED_LATER = {"torque_limit_scale": 1.0, "bookkeeping": "host", "backup_continue": 0.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,6 +56,11 @@ class EnvConfig:
     # targets sampled afresh) or "device" (training in static scenes: start poses and targets drawn from a checked
     # pose bank, episode metrics summed on the device; benchmark.envs.device_books)
     bookkeeping: str = "host"
+    # the backup task only: the share of its episodes that end without a collision after which the next one goes on
+    # from where that one ended (the robot and the obstacles keep moving; counters cleared) instead of a fresh random
+    # start (section 4.6.1's starts: 0). So the backup policy also learns from the states it drives itself into in
+    # long runs (Table 4.7 B), which random starts rarely show (results/diagnostics/human_backup_long_run.txt)
+    backup_continue: float = 0.0
 
     def __post_init__(self):
         import scenes
@@ -97,6 +102,12 @@ class EnvConfig:
                              f"shield {self.shield!r}, fidelity {self.fidelity!r}")
         if self.bookkeeping not in ("host", "device"):
             raise ValueError(f"unknown bookkeeping {self.bookkeeping!r}; valid: host, device")
+        if isinstance(self.backup_continue, bool) or not (isinstance(self.backup_continue, (int, float))
+                                                           and 0 <= self.backup_continue <= 1):
+            raise ValueError(f"backup_continue must be a share in [0, 1], got {self.backup_continue!r}")
+        if self.backup_continue and (self.task != "backup" or self.bookkeeping != "host"):
+            raise ValueError(f"backup_continue: only the backup task's episodes go on from where they ended, with "
+                             f"the host bookkeeping; got task {self.task!r}, bookkeeping {self.bookkeeping!r}")
         if self.reward_on not in ("actual", "setpoints"):
             raise ValueError(f"unknown reward_on {self.reward_on!r}; valid: actual, setpoints")
         if self.shield_config is not None:

@@ -200,7 +200,10 @@ class BatchedEnv:
         episodes = self._episodes(np.nonzero(done)[0], steps, term)
         if len(episodes) and self.keep_finished:
             self._finished.append(episodes)
-        self._reset_idx(np.nonzero(done)[0])
+        ended = np.nonzero(done)[0]
+        going_on = self._going_on(ended, term)
+        self._continue_idx(going_on)
+        self._reset_idx(np.setdiff1d(ended, going_on) if going_on.size else ended)
         obs = self._get_observations()
         return obs, reward, terminated, truncated, {"episodes": episodes, "adjusted": decision.adjusted,
                                                     "qdd_next": decision.qdd_next, "judged_q": sim["judged_q"],
@@ -420,6 +423,37 @@ class BatchedEnv:
             tips_now = scene.tip_positions(s.q).numpy()[:, 0]  # at rest: setpoints and actual robot agree
             for k in range(self.num_targets):
                 self._new_targets(worlds, k, tips_now)
+
+    def _going_on(self, ended: np.ndarray, term: np.ndarray) -> np.ndarray:
+        """Of the worlds whose episode just ended, those whose next episode goes on from where it ended
+        (EnvConfig.backup_continue: a share of the backup task's episodes without a collision)."""
+        share = self.config.backup_continue
+        if not share or ended.size == 0:
+            return ended[:0]
+        draw = self.rng.random(ended.size)  # drawn only when the option is on: other runs keep their streams
+        return ended[(term[ended] == 0) & (draw < share)]
+
+    def _continue_idx(self, worlds: np.ndarray):
+        """A new episode in the given worlds from the state the last one ended in: the robot keeps its joint
+        positions, velocities and accelerations, the obstacles and the human keep moving; the episode's counters
+        and sums start afresh (kinematic fidelity: the actual robot is the setpoints)."""
+        if worlds.size == 0:
+            return
+        s = self.state
+        qd, qdd = s.qd.numpy().copy(), s.qdd.numpy().copy()  # (on the CPU numpy() is a view)
+        mask = np.zeros(self.num_worlds, np.int32)
+        mask[worlds] = 1
+        wp.launch(kernels.reset_worlds_kernel, dim=self.num_worlds,
+                  inputs=[wp.array(mask, device=self.device), wp.clone(s.q)],
+                  outputs=[s.q, s.qd, s.qdd, s.steps, s.adjusted_count, s.torque_bad, s.saturated, s.kin_bad,
+                           s.closest, s.collided, s.term_sums, s.actual_q, s.tracking_deviation],
+                  device=self.device)
+        s.qd.assign(qd)  # the kernel starts at rest; these worlds go on moving (the others' rows are unchanged)
+        s.qdd.assign(qdd)
+        self.shield.reset(s.q, s.qd, s.qdd, worlds=worlds)
+        self.scene.reset_robots(s.q, worlds=worlds)
+        s.reward_sum[worlds] = 0.0
+        s.compute_seconds[worlds] = 0.0
 
     def _random_motion(self, worlds: np.ndarray):
         """The backup task's starts (section 4.6.1): in the given worlds, a random velocity and acceleration per

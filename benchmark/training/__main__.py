@@ -29,6 +29,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episode-seconds", type=float, default=8.0, help="episode length (Table 3.1: 5)")
     p.add_argument("--bookkeeping", default="auto", choices=("auto", "host", "device"),
                    help="where the per-step bookkeeping runs; auto: on the device in static scenes")
+    p.add_argument("--backup-continue", type=float, default=0.0,
+                   help="backup task: the share of episodes without a collision after which the next goes on from "
+                        "where it ended (default 0: random starts only, section 4.6.1)")
     p.add_argument("--iterations", type=int, default=2000)
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget of this call")
     p.add_argument("--kernel-cache", type=Path, default=None)
@@ -57,7 +60,7 @@ def main(argv=None):
                                     num_worlds=args.worlds, device=args.device, seed=args.seed,
                                     fidelity=args.fidelity, reward_on=args.reward_on,
                                     judge_samples=args.judge_samples, dt=args.dt,
-                                    episode_seconds=args.episode_seconds,
+                                    episode_seconds=args.episode_seconds, backup_continue=args.backup_continue,
                                     bookkeeping=training_bookkeeping(args.scene, args.bookkeeping, args.task)),
                       iterations=args.iterations)
 
