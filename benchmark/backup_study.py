@@ -47,6 +47,15 @@ def backup_policy(scene: str, root: Path = Path("results/policies")) -> Path:
     return root / f"{scene}-backup-s0" / "policy.pt"
 
 
+# Backup policies trained otherwise than section 4.6.1 (ours, not in the thesis), Table 4.7 rows of their own once
+# committed: (scene, folder under results/policies/, how it was trained). The scene's row keeps the backup that the
+# learned-backup and risk shields use.
+EXPERIMENTS = (
+    ("human", "human-backup-continue-s0",
+     "half the collision-free episodes go on from where they ended (EnvConfig.backup_continue 0.5)"),
+)
+
+
 @dataclasses.dataclass
 class Waiting:
     """Collisions over the observed time of the kept worlds."""
@@ -215,6 +224,15 @@ def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int
                              device=device, progress=progress)
             row[f"wait_{name}"] = dataclasses.asdict(w) | {"text": w.text()}
         rows.append(row)
+        for experiment, folder, how in EXPERIMENTS:
+            path = backup_policy(scene).parent.parent / folder / "policy.pt"
+            if experiment != scene or not path.is_file():
+                continue
+            w = waiting_time(scene, f"ppo:{path}", task="backup", worlds=worlds, seconds=seconds, safe_for=2.0,
+                             device=device, progress=progress, backup=path)  # safe starts: for this policy
+            rows.append(row | {"variant": how, "policy": folder,
+                               "free_trained": collision_free_share(scene, f"ppo:{path}", device=device),
+                               "wait_trained": dataclasses.asdict(w) | {"text": w.text()}})
         _write(out, "table_4_7.json", rows)
     return rows
 
@@ -243,7 +261,7 @@ def _read(out: Path, name: str) -> list[dict]:
 
 
 def _write(out: Path, name: str, rows):
-    rows = sorted(rows, key=lambda r: (SCENES.index(r["scene"]), r.get("forecast", "")))
+    rows = sorted(rows, key=lambda r: (SCENES.index(r["scene"]), r.get("forecast", ""), r.get("variant", "")))
     out.mkdir(parents=True, exist_ok=True)
     (out / name).write_text(json.dumps(rows, indent=1, default=float) + "\n")
 
@@ -275,7 +293,10 @@ def markdown(table: str, rows: list[dict]) -> str:
                  "time observed |", "| --- | --- | --- | --- | --- | --- |"]
         for r in rows:
             t = r["thesis"]
-            lines.append(f"| {r['scene']} | {t[0]} / {100 * r['free_random']:.0f} % | {t[1]} / "
+            label = r["scene"]
+            if "variant" in r:  # an experiment of ours: the thesis' figures are those of the scene's backup
+                label = f"{r['scene']}: `{r['policy']}`, {r['variant']} (not in the thesis)"
+            lines.append(f"| {label} | {t[0]} / {100 * r['free_random']:.0f} % | {t[1]} / "
                          f"{100 * r['free_trained']:.0f} % | {t[2]} s / {r['wait_random']['text']} | {t[3]} s / "
                          f"{r['wait_trained']['text']} | {r['wait_trained']['worlds']}, "
                          f"{r['wait_trained']['seconds']:.0f} s |")

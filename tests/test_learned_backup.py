@@ -236,6 +236,14 @@ def test_the_backup_study_counts_collisions_over_the_observed_time():
                                           "thesis_4_9": backup_study.THESIS_4_9[("space", "deterministic")],
                                           "N=0": dict(vars(w), text=w.text())}])
     assert "space, deterministic" in text and f"{w.time_to_collision:.1f} s" in text
+    # Table 4.7: an experiment's row (a backup trained otherwise) follows its scene's row and says what it is
+    wait = dict(vars(b), text=b.text())
+    row = {"scene": "space", "thesis": backup_study.THESIS_4_7["space"], "free_random": 0.5, "free_trained": 0.9,
+           "wait_random": dict(vars(w), text=w.text()), "wait_trained": wait}
+    lines = backup_study.markdown("4.7", [row, row | {"variant": "trained otherwise", "policy": "space-x",
+                                                      "free_trained": 0.8}]).splitlines()
+    assert lines[-2].startswith("| space | ") and "/ 90 %" in lines[-2]
+    assert lines[-1].startswith("| space: `space-x`, trained otherwise (not in the thesis) |") and "/ 80 %" in lines[-1]
 
 
 def test_the_backup_policy_file_is_part_of_a_result_identity(backup_file, tmp_path):
