@@ -224,15 +224,11 @@ def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int
                              device=device, progress=progress)
             row[f"wait_{name}"] = dataclasses.asdict(w) | {"text": w.text()}
         rows.append(row)
-        for experiment, folder, how in EXPERIMENTS:
-            path = backup_policy(scene).parent.parent / folder / "policy.pt"
-            if experiment != scene or not path.is_file():
-                continue
+        for experiment, path in list(_backups(scene))[1:]:
             w = waiting_time(scene, f"ppo:{path}", task="backup", worlds=worlds, seconds=seconds, safe_for=2.0,
                              device=device, progress=progress, backup=path)  # safe starts: for this policy
-            rows.append(row | {"variant": how, "policy": folder,
-                               "free_trained": collision_free_share(scene, f"ppo:{path}", device=device),
-                               "wait_trained": dataclasses.asdict(w) | {"text": w.text()}})
+            rows.append(row | experiment | {"free_trained": collision_free_share(scene, f"ppo:{path}", device=device),
+                                            "wait_trained": dataclasses.asdict(w) | {"text": w.text()}})
         _write(out, "table_4_7.json", rows)
     return rows
 
@@ -242,17 +238,29 @@ def table_4_8(out: Path, device: str = "cpu", seconds: float = 30.0, worlds: int
     """The rows of `scenes` (evaluated afresh) and those of the other scenes stored in OUT/table_4_8.json."""
     rows = [r for r in _read(out, "table_4_8.json") if r["scene"] not in scenes]
     for scene in scenes:
-        for forecast in ("deterministic",) if scene == "space" else ("stochastic", "deterministic"):
-            row = {"scene": scene, "forecast": forecast, "thesis": THESIS_4_8[(scene, forecast)],
-                   "thesis_4_9": THESIS_4_9[(scene, forecast)]}
-            for n in horizons:
-                w = waiting_time(scene, "random", shield="learned_backup",
-                                 shield_options={"horizon": n, "forecast": forecast}, worlds=worlds, seconds=seconds,
-                                 safe_for=3.0, device=device, progress=progress)
-                row[f"N={n}"] = dataclasses.asdict(w) | {"text": w.text()}
-            rows.append(row)
-            _write(out, "table_4_8.json", rows)
+        for experiment, path in _backups(scene):
+            for forecast in ("deterministic",) if scene == "space" else ("stochastic", "deterministic"):
+                row = {"scene": scene, "forecast": forecast, "thesis": THESIS_4_8[(scene, forecast)],
+                       "thesis_4_9": THESIS_4_9[(scene, forecast)]} | experiment
+                for n in horizons:
+                    w = waiting_time(scene, "random", shield="learned_backup",
+                                     shield_options={"horizon": n, "forecast": forecast},
+                                     worlds=worlds, seconds=seconds, safe_for=3.0, device=device, progress=progress,
+                                     backup=path)
+                    row[f"N={n}"] = dataclasses.asdict(w) | {"text": w.text()}
+                rows.append(row)
+                _write(out, "table_4_8.json", rows)
     return rows
+
+
+def _backups(scene: str):
+    """({}, the scene's backup policy), then ({"variant": how, "policy": folder}, path) for each committed
+    experiment of the scene (EXPERIMENTS)."""
+    yield {}, backup_policy(scene)
+    for experiment, folder, how in EXPERIMENTS:
+        path = backup_policy(scene).parent.parent / folder / "policy.pt"
+        if experiment == scene and path.is_file():
+            yield {"variant": how, "policy": folder}, path
 
 
 def _read(out: Path, name: str) -> list[dict]:
@@ -318,5 +326,8 @@ def markdown(table: str, rows: list[dict]) -> str:
                 continue
             share = f"{100 * w['without_moving'] / w['collisions']:.0f} %" if w["collisions"] else "-"
             cells.append(f"{r['thesis'][i]} s / {w['text']} ({r['thesis_4_9'][i]} / {share})")
-        lines.append(f"| {r['scene']}, {r['forecast']} | " + " | ".join(cells) + " |")
+        label = f"{r['scene']}, {r['forecast']}"
+        if "variant" in r:  # an experiment of ours (EXPERIMENTS): the thesis' figures are those of the scene's backup
+            label += f", backup `{r['policy']}` ({r['variant']}; not in the thesis)"
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
