@@ -397,7 +397,7 @@ class BatchedEnv:
             mask[pending] = True
             start = scene.sample_poses(worlds=pending, seed=int(self.rng.integers(2**31)), min_moving=min_moving)
             reset = wp.array(mask.astype(np.int32), device=self.device)
-            wp.launch(kernels.reset_worlds_kernel, dim=self.num_worlds, inputs=[reset, start],
+            wp.launch(kernels.reset_worlds_kernel, dim=self.num_worlds, inputs=[reset, start, 0],
                       outputs=[s.q, s.qd, s.qdd, s.steps, s.adjusted_count, s.torque_bad, s.saturated, s.kin_bad,
                                s.closest, s.collided, s.term_sums, s.actual_q, s.tracking_deviation],
                       device=self.device)
@@ -440,16 +440,13 @@ class BatchedEnv:
         if worlds.size == 0:
             return
         s = self.state
-        qd, qdd = s.qd.numpy().copy(), s.qdd.numpy().copy()  # (on the CPU numpy() is a view)
         mask = np.zeros(self.num_worlds, np.int32)
         mask[worlds] = 1
         wp.launch(kernels.reset_worlds_kernel, dim=self.num_worlds,
-                  inputs=[wp.array(mask, device=self.device), wp.clone(s.q)],
+                  inputs=[wp.array(mask, device=self.device), s.q, 1],
                   outputs=[s.q, s.qd, s.qdd, s.steps, s.adjusted_count, s.torque_bad, s.saturated, s.kin_bad,
                            s.closest, s.collided, s.term_sums, s.actual_q, s.tracking_deviation],
                   device=self.device)
-        s.qd.assign(qd)  # the kernel starts at rest; these worlds go on moving (the others' rows are unchanged)
-        s.qdd.assign(qdd)
         self.shield.reset(s.q, s.qd, s.qdd, worlds=worlds)
         self.scene.reset_robots(s.q, worlds=worlds)
         s.reward_sum[worlds] = 0.0
@@ -480,7 +477,7 @@ class BatchedEnv:
         """Device bookkeeping: the worlds with reset[w] != 0 (a device mask) start a new episode at rest in pose
         start[w], a pose the shield's start checks accepted (benchmark.envs.device_books)."""
         s = self.state
-        wp.launch(kernels.reset_worlds_kernel, dim=self.num_worlds, inputs=[reset, start],
+        wp.launch(kernels.reset_worlds_kernel, dim=self.num_worlds, inputs=[reset, start, 0],
                   outputs=[s.q, s.qd, s.qdd, s.steps, s.adjusted_count, s.torque_bad, s.saturated, s.kin_bad,
                            s.closest, s.collided, s.term_sums, s.actual_q, s.tracking_deviation], device=self.device)
         self.scene.reset_robots(s.q, worlds=reset)

@@ -89,7 +89,7 @@ def deviation_kernel(p0: wp.array3d(dtype=wp.vec3), p1: wp.array3d(dtype=wp.vec3
 
 
 @wp.kernel
-def reset_worlds_kernel(reset: wp.array(dtype=wp.int32), start: wp.array2d(dtype=wp.float32),
+def reset_worlds_kernel(reset: wp.array(dtype=wp.int32), start: wp.array2d(dtype=wp.float32), keep_motion: int,
                         q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype=wp.float32),
                         qdd: wp.array2d(dtype=wp.float32), steps: wp.array(dtype=wp.int32),
                         adjusted: wp.array(dtype=wp.int32), torque_bad: wp.array(dtype=wp.int32),
@@ -97,16 +97,19 @@ def reset_worlds_kernel(reset: wp.array(dtype=wp.int32), start: wp.array2d(dtype
                         closest: wp.array2d(dtype=wp.float32),
                         collided: wp.array2d(dtype=wp.int32), term_sums: wp.array2d(dtype=wp.float32),
                         actual_q: wp.array2d(dtype=wp.float32), tracking_deviation: wp.array(dtype=wp.float32)):
-    """Worlds with reset[w] != 0 start a new episode at rest in pose start[w], with cleared counters."""
+    """Worlds with reset[w] != 0 start a new episode with cleared counters: at rest in pose start[w], or, with
+    keep_motion != 0, from where they are (joint positions, velocities and accelerations kept, the actual robot on
+    the setpoints: EnvConfig.backup_continue under kinematic fidelity; start unused)."""
     w = wp.tid()
     if reset[w] == 0:
         return
     tracking_deviation[w] = 0.0
     for j in range(q.shape[1]):
-        q[w, j] = start[w, j]
-        actual_q[w, j] = start[w, j]
-        qd[w, j] = 0.0
-        qdd[w, j] = 0.0
+        if keep_motion == 0:
+            q[w, j] = start[w, j]
+            qd[w, j] = 0.0
+            qdd[w, j] = 0.0
+        actual_q[w, j] = q[w, j]
     steps[w] = 0
     adjusted[w] = 0
     torque_bad[w] = 0
