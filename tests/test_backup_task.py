@@ -60,7 +60,6 @@ def test_what_the_backup_task_cannot_do_is_a_clear_error():
         make_env("space", task="backup", shield="kinematic", num_worlds=2, penalty="soft")
 
 
-
 def test_episodes_go_on_from_where_they_ended_when_asked():
     """EnvConfig.backup_continue = 1: after 20 steps without a collision the next episode starts in the state the
     last one ended in (the robot in motion), counters cleared; after a collision, and with the default 0 always,
@@ -68,10 +67,17 @@ def test_episodes_go_on_from_where_they_ended_when_asked():
     env = _backup("human", worlds=32, backup_continue=1.0)
     fresh = _backup("human", worlds=32)
     rng = np.random.default_rng(3)
+    restarts_after_collision = 0
     for _ in range(20):  # the first episodes end at step 20 (2 s), some earlier in a collision
         action = rng.uniform(-1, 1, (32, env.num_actions)).astype(np.float32)
         _, _, term, trunc, info = env.step(action)
         _, _, fresh_term, fresh_trunc, fresh_info = fresh.step(action)
+        # worlds that collided start afresh, away from where they ended
+        collided = term.numpy() == 1
+        moved = np.abs(env.state.q.numpy() - info["judged_q"].numpy()[:, -1]).max(axis=1)
+        assert np.all(moved[collided] > 1e-3)
+        restarts_after_collision += int(collided.sum())
+    assert restarts_after_collision > 0  # a random agent collides in some worlds within 2 s
     term, trunc = term.numpy(), trunc.numpy()
     went_on = (trunc == 1) & (term == 0)
     assert went_on.sum() >= 8  # most episodes of 2 s end without a collision
@@ -85,9 +91,6 @@ def test_episodes_go_on_from_where_they_ended_when_asked():
     assert np.all(np.any(qd[went_on] != 0, axis=1))
     assert np.all(env.kinematic.is_feasible(q, qd, qdd))
     assert np.all(env.state.reward_sum[went_on] == 0) and np.all(env.state.term_sums.numpy()[went_on] == 0)
-    # worlds that collided start afresh, away from where they ended
-    collided = term == 1
-    assert np.all(np.abs(q[collided] - judged[collided]).max(axis=1, initial=1.0) > 1e-3)
     # the default keeps the thesis' starts: every episode that ended starts elsewhere
     ended = (fresh_trunc.numpy() == 1) | (fresh_term.numpy() == 1)
     fresh_judged = fresh_info["judged_q"].numpy()[:, -1]
