@@ -20,11 +20,11 @@ GOLDEN = Path(__file__).parent / "data" / "golden_rows.json"
 SEED = 5
 BASE = dict(episodes=6, worlds=3, episode_seconds=2.0)
 SKIP = ("real_time_ratio", "version", "commit", "date", "config_hash", "device", "benchmark_version")
-# Distances (m) may differ by float32 rounding from CPU to CPU: the human scene's human is a torch network whose
-# CPU kernels round differently on another processor (an AMD EPYC gave the moving obstacles' closest distances
-# 1e-8 to 6e-8 m off the rows recorded on an Intel Xeon, everything else equal). A micrometre still catches any
-# change of behaviour.
-DISTANCE_TOLERANCE = 1e-6
+# In the human scene distances (m) may differ by float32 rounding from CPU to CPU: its human is a torch network
+# whose CPU kernels round differently on another processor (an AMD EPYC gave the moving obstacles' closest
+# distances 1e-8 to 6e-8 m off the rows recorded on an Intel Xeon, everything else equal). A micrometre still
+# catches any change of behaviour; every other scene and figure stays as strict as before.
+HUMAN_DISTANCE_TOLERANCE = 1e-6
 
 
 def row_of(config: dict) -> dict:
@@ -43,8 +43,8 @@ def test_rows_equal_the_recorded_ones(case):
     want = case["row"]
     assert set(got) == set(want)
     for key, value in want.items():
-        if isinstance(value, float) and key.startswith("closest"):
-            assert got[key] == pytest.approx(value, rel=1e-6, abs=DISTANCE_TOLERANCE), key
+        if isinstance(value, float) and key.startswith("closest") and case["config"]["scene"] == "human":
+            assert got[key] == pytest.approx(value, rel=1e-6, abs=HUMAN_DISTANCE_TOLERANCE), key
         elif isinstance(value, float):
             assert got[key] == pytest.approx(value, rel=1e-6, abs=1e-9), key
         else:
