@@ -1,6 +1,7 @@
 """Why a backup policy collides in long runs (Table 4.7 B): it runs the committed backup policy of a scene for a
-long episode in many worlds and reports, per decision-step window, which pairs the collisions involve (self,
-static or moving, with the scene capsules), the robots' joint speed and the moving obstacles' distance; for the
+long episode in many worlds (an ended world starts afresh at once) and reports which pairs the collisions
+involve (self, static or moving, with the scene capsules), the robots' joint speed after each step and the
+moving obstacles' distance; for the
 human scene also how close the human can come to each robot pose at all (random collision-free robot poses
 against random human poses within its joint limits: a pose no human pose touches is a place to hide), with the
 human where the scene stands it and, for comparison, farther off (--human-x).
@@ -32,10 +33,9 @@ def long_run(scene: str, policy: str, worlds: int, seconds: float, seed: int, pr
     obs = env.observe()
     steps = int(round(seconds / env.dt))
     for _ in range(steps):
-        qd = env.state.qd.numpy()
         obs, _, terminated, _, info = env.step(act(obs))
         d = info["distances"].numpy()
-        speed.append(np.median(np.abs(qd).max(axis=1)))
+        speed.append(np.median(np.abs(env.state.qd.numpy()).max(axis=1)))  # after the step (and any restart)
         moving_d.append(np.median(d["moving"][:, -1]))
         for w in np.nonzero(terminated.numpy())[0]:
             for category in ("self", "static", "moving"):
