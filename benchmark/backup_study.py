@@ -43,7 +43,10 @@ THESIS_4_9 = {  # the share of collisions without a moving obstacle (%), thesis 
 }
 
 
-def backup_policy(scene: str, root: Path = Path("results/policies")) -> Path:
+POLICIES = Path("results/policies")
+
+
+def backup_policy(scene: str, root: Path = POLICIES) -> Path:
     return root / f"{scene}-backup-s0" / "policy.pt"
 
 
@@ -258,7 +261,7 @@ def _backups(scene: str):
     experiment of the scene (EXPERIMENTS)."""
     yield {}, backup_policy(scene)
     for experiment, folder, how in EXPERIMENTS:
-        path = backup_policy(scene).parent.parent / folder / "policy.pt"
+        path = POLICIES / folder / "policy.pt"
         if experiment == scene and path.is_file():
             yield {"variant": how, "policy": folder}, path
 

@@ -202,19 +202,21 @@ def evaluate(table: str, out: Path = THESIS_DIR, device: str = "cpu", worlds: in
             first = (row.seed, row.seed_at_their_budget)  # the spread: agents of equal budget
         else:
             first = (row.seed, row.name)
+
+        def evaluated(policy: Path) -> dict:  # stored: each agent evaluated once, however often it is asked for
+            cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=f"ppo:{policy}",
+                                        targets=row.targets, episodes=episodes, worlds=worlds, device=device)
+            return _evaluated_row(cfg, out, progress)
+
         for seed, name in (first, *more):
             seed_path = root / name / "policy.pt"
             if not seed_path.is_file():
                 continue
-            cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=f"ppo:{seed_path}",
-                                        targets=row.targets, episodes=episodes, worlds=worlds, device=device)
             summary = seed_path.parent / "summary.json"
             steps = json.loads(summary.read_text()).get("env_steps") if summary.is_file() else None
-            entry["seeds"].append((seed, _evaluated_row(cfg, out, progress), steps))
+            entry["seeds"].append((seed, evaluated(seed_path), steps))
         if path.is_file():
-            cfg = runner.RunConfig.make(scene=row.scene, shield=row.shield, policy=f"ppo:{path}",
-                                        targets=row.targets, episodes=episodes, worlds=worlds, device=device)
-            entry["ours"] = _evaluated_row(cfg, out, progress)  # stored: evaluated once, whatever `first` was
+            entry["ours"] = evaluated(path)
             summary = path.parent / "summary.json"
             entry["budget"] = json.loads(summary.read_text()) if summary.is_file() else None
         results.append(entry)
