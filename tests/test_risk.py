@@ -206,7 +206,8 @@ def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(
     agent.write_bytes(b"first")
     calls = []
 
-    def evaluate_agent(scene, agent, variant, threshold, episodes, worlds, device):
+    def evaluate_agent(scene, agent, variant, threshold, episodes, worlds, device, options=None):
+        assert options == {}  # the scenes' committed stacks: the shield's own network and backup
         calls.append((scene, agent.split(":")[0], variant))
         return {"targets_per_second": float(len(calls))}
 
@@ -230,6 +231,82 @@ def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(
     calls.clear()
     study.table_5_1(tmp_path, episodes=100)  # other settings: everything again
     assert len(calls) == len(keys) + 1
+
+
+def test_table_5_1_gives_an_experiment_stack_rows_of_its_own_once_its_files_are_committed(tmp_path, monkeypatch):
+    """A stack of our own (another backup policy, networks trained on its rollouts) has no Table 5.1 row until its
+    backup and both networks are committed; then it gets its own q_Th per variant and rate (calibrated with its
+    network and backup), its random and trained agents are evaluated on that network and backup, and its safe
+    starts are decided by its backup."""
+    import json
+    import dataclasses
+
+    from benchmark import backup_study
+    from benchmark.risk import study
+
+    monkeypatch.setattr(study, "ROOT", tmp_path)
+    monkeypatch.setattr(study, "POLICIES", tmp_path / "results" / "policies")
+    trial = study.Stack("human", "trial", "human-backup-trial", "human-trial")
+    monkeypatch.setattr(study, "STACKS", (trial,))
+    committed = [(s, r, v) for (s, r) in study.THESIS_5_1 for v in study.TABLE_5_1_VARIANTS]
+    (tmp_path / "risk_thresholds.json").write_text(json.dumps(
+        {f"{s}/{v}/{r:g}": {"threshold": 0.5, "rate": r / 100} for s, r, v in committed}))
+    calibrated, evaluated, waited = [], [], []
+
+    def calibrate(scene, variant, rate, device, network, policy):
+        calibrated.append((scene, variant, rate, network, policy))
+        return study.Calibration(scene, variant, rate, 0.25, rate, [])
+
+    def evaluate_agent(scene, agent, variant, threshold, episodes, worlds, device, options=None):
+        evaluated.append((scene, agent.split(":")[0], variant, threshold, options))
+        return {"targets_per_second": 0.1, "adjustment_rate": 0.1}
+
+    @dataclasses.dataclass
+    class Wait:
+        def text(self):
+            return "1 s"
+
+    def waiting_time(*args, **kw):
+        waited.append(kw)
+        return Wait()
+
+    monkeypatch.setattr(study, "calibrate", calibrate)
+    monkeypatch.setattr(study, "evaluate_agent", evaluate_agent)
+    monkeypatch.setattr(backup_study, "waiting_time", waiting_time)
+    backup = trial.policy_file()
+    backup.parent.mkdir(parents=True)
+    backup.write_bytes(b"backup")
+    action = tmp_path / "results" / "risk" / "human-trial-action" / "network.pt"
+    action.parent.mkdir(parents=True)
+    action.write_bytes(b"action")
+    rows = study.table_5_1(tmp_path)  # the state network is missing: no row of the stack yet
+    assert len(rows) == len(committed) and calibrated == [] and all("stack" not in r for r in rows)
+    state = tmp_path / "results" / "risk" / "human-trial-state" / "network.pt"
+    state.parent.mkdir(parents=True)
+    state.write_bytes(b"state")
+    agent = study.POLICIES / study.agent_name("human", "B2b", 6.5, label="trial") / "policy.pt"
+    agent.parent.mkdir(parents=True)
+    agent.write_bytes(b"agent")
+    evaluated.clear()
+    rows = study.table_5_1(tmp_path)
+    ours = [r for r in rows if r.get("stack") == "human+trial"]
+    rates = [r for (s, r) in study.THESIS_5_1 if s == "human"]
+    assert [(r["rate"], r["variant"]) for r in ours] == [(r, v) for r in rates for v in study.TABLE_5_1_VARIANTS]
+    assert all(r["backup_policy"] == "results/policies/human-backup-trial/policy.pt" for r in ours)
+    assert sorted(c[1:3] for c in calibrated) == sorted((v, r / 100) for r in rates for v in ("A", "B2b"))
+    for _, variant, _, network, policy in calibrated:
+        assert network == str(action if variant == "A" else state) and policy == str(backup)
+    table = json.loads((tmp_path / "risk_thresholds.json").read_text())
+    assert {f"human+trial/{v}/{r:g}" for r in rates for v in ("A", "B2b")} <= set(table)
+    ours_evaluated = [e for e in evaluated if e[4]]
+    assert len(ours_evaluated) == len(ours) + 1  # every random agent and the one trained agent, on the stack
+    for _, _, variant, threshold, options in ours_evaluated:
+        assert threshold == 0.25
+        assert options == {"network": str(action if variant == "A" else state), "policy": str(backup)}
+    assert len(waited) == 1 and waited[0]["backup"] == backup  # safe starts by the stack's backup
+    assert waited[0]["shield_options"]["network"] == str(state)
+    text = study.markdown_table_5_1(rows)
+    assert "| human on human-backup-trial, 6.5 % | B2b |" in text
 
 
 def test_table_5_4_puts_each_gpu_report_row_under_its_scene_and_worlds(tmp_path):

@@ -32,6 +32,8 @@ def data_cmd(
     steps_per_chunk: int = typer.Option(16, min=1, help="decision steps per chunk (a chunk: worlds x steps)"),
     seed: int = typer.Option(0, min=0),
     device: str = typer.Option("cpu", help="Warp device"),
+    backup: Path = typer.Option(None, help="the backup policy whose rollouts label the tuples (a policy.pt; default "
+                                           "the scene's results/policies/SCENE-backup-s0/policy.pt)"),
 ):
     """Generate (or complete: finished chunks are kept) the rollout dataset of a scene (section 5.3.1)."""
     from benchmark.risk import dataset
@@ -39,11 +41,13 @@ def data_cmd(
     _moving_scene(scene)
     check_device(device)
     out = out or Path("runs/risk-data") / scene
+    if backup is not None and not backup.is_file():
+        fail(f"risk data: --backup {backup} is not a file (a backup policy's policy.pt)")
     try:
         with progress_bar() as bar:
             task = bar.add_task(f"risk data {scene}", total=1)
             meta = dataset.generate(scene, out, points, horizon=horizon, seed=seed, device=device, worlds=worlds,
-                                    steps_per_chunk=steps_per_chunk,
+                                    steps_per_chunk=steps_per_chunk, backup=backup,
                                     progress=lambda done, total: bar.update(task, completed=done, total=total))
     except ValueError as err:
         fail(str(err))
@@ -89,6 +93,8 @@ def calibrate_cmd(
     steps: int = typer.Option(40, min=1, help="decisions per world from the episodes' starts"),
     seed: int = typer.Option(0, min=0),
     device: str = typer.Option("cpu"),
+    network: Path = typer.Option(None, help="the risk network (default the scene's results/risk/SCENE-*/network.pt)"),
+    backup: Path = typer.Option(None, help="the backup policy (default results/policies/SCENE-backup-s0/policy.pt)"),
 ):
     """The threshold q_Th at which a random agent's initial adjustment rate is RATE (Table 5.1's operating points)."""
     from benchmark.risk import study
@@ -97,10 +103,14 @@ def calibrate_cmd(
     check_device(device)
     if not 0 < rate < 100:
         fail(f"--rate must be a percentage in (0, 100), got {rate}")
+    for name, path in (("--network", network), ("--backup", backup)):
+        if path is not None and not path.is_file():
+            fail(f"risk calibrate: {name} {path} is not a file")
     try:
         with progress_bar() as bar:
             task = bar.add_task(f"calibrate {scene} {variant}", total=10)
             cal = study.calibrate(scene, variant, rate / 100, worlds=worlds, steps=steps, seed=seed, device=device,
+                                  network=str(network or ""), policy=str(backup or ""),
                                   progress=lambda done, total: bar.update(task, completed=done, total=total))
     except ValueError as err:
         fail(str(err))

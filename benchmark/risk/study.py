@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmark.risk.features import VARIANTS, check_variant
+from benchmark.risk.features import NETWORK_OF, VARIANTS, check_variant
 
 SCENES = ("space", "ball", "human")
 THRESHOLDS = (0.9, 0.7, 0.5, 0.3, 0.15, 0.07, 0.03, 0.01, 0.003, 0.001, 0.0003)  # Figure 5.3: the sweep of q_Th
@@ -28,6 +28,53 @@ THRESHOLDS = (0.9, 0.7, 0.5, 0.3, 0.15, 0.07, 0.03, 0.01, 0.003, 0.001, 0.0003) 
 THESIS_RATES = {"space": (14.0, 16.5), "ball": (15.0, 30.0), "human": (6.5, 7.5)}
 # Table 5.4: computation time over trajectory time (%), one world on an i9-9900K core, A / B1 / B2a / B2b
 THESIS_5_4 = {"space": (8.7, 8.6, 8.6, 8.8), "ball": (10.7, 10.5, 11.1, 10.9), "human": (18.5, 17.6, 18.2, 18.6)}
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclasses.dataclass(frozen=True)
+class Stack:
+    """What a risk shield stands on: a backup policy (results/policies/<backup>/) and the risk networks trained on
+    that policy's rollouts (results/risk/<networks>-action/, -state/). A scene's committed stack (no label) is
+    <scene>-backup-s0 with results/risk/<scene>-*; an experiment's (ours, not in the thesis) has a label and its
+    own thresholds, agents and Table 5.1 rows."""
+
+    scene: str
+    label: str = ""
+    backup: str = ""  # "": <scene>-backup-s0
+    networks: str = ""  # "": <scene>
+    how: str = ""
+
+    @property
+    def key(self) -> str:
+        """risk_thresholds.json's scene part: "human", or "human+continue" for an experiment."""
+        return f"{self.scene}+{self.label}" if self.label else self.scene
+
+    def policy_file(self) -> Path:
+        return ROOT / "results" / "policies" / (self.backup or f"{self.scene}-backup-s0") / "policy.pt"
+
+    def network_file(self, variant: str) -> Path:
+        return ROOT / "results" / "risk" / f"{self.networks or self.scene}-{NETWORK_OF[check_variant(variant)]}" / \
+            "network.pt"
+
+    def options(self, variant: str) -> dict:
+        """The risk shield's options for this stack (none for a committed one: the shield's own defaults)."""
+        if not self.label:
+            return {}
+        return {"network": str(self.network_file(variant)), "policy": str(self.policy_file())}
+
+    def ready(self, variant: str) -> bool:
+        return self.policy_file().is_file() and self.network_file(variant).is_file()
+
+
+# Stacks of our own: the human backup trained on continuing episodes (Table 4.7 B 16 724 s against the committed
+# backup's 23.3 s, benchmark.backup_study.EXPERIMENTS) with networks trained on its rollouts; Table 5.1 gives it
+# rows of its own beside the scene's once its networks are committed
+STACKS = (
+    Stack("human", "continue", "human-backup-continue-s0", "human-continue",
+          "the human backup trained on continuing episodes (EnvConfig.backup_continue 0.5), its own dataset "
+          "(`shieldbench risk data --scene human --points 983040 --backup results/policies/human-backup-continue-s0/"
+          "policy.pt --out runs/risk-data/human-continue`) and networks"),
+)
 
 
 @dataclasses.dataclass
@@ -41,7 +88,8 @@ class Calibration:
 
 
 def adjustment_rate(scene: str, variant: str, threshold: float, worlds: int = 64, steps: int = 40, seed: int = 0,
-                    device: str = "cpu", network: str = "", task: str = "reach") -> tuple[float, np.ndarray]:
+                    device: str = "cpu", network: str = "", task: str = "reach",
+                    policy: str = "") -> tuple[float, np.ndarray]:
     """A random agent's adjustment rate behind the risk shield over the first `steps` decisions of every world
     (episodes that end start afresh), and every risk q_hat it saw (decisions x worlds)."""
     from benchmark.agents import make_policy
@@ -49,7 +97,8 @@ def adjustment_rate(scene: str, variant: str, threshold: float, worlds: int = 64
 
     check_variant(variant)
     env = make_env(scene, task=task, shield="risk", num_worlds=worlds, seed=seed, device=device,
-                   shield_options={"variant": variant, "threshold": float(threshold), "network": network})
+                   shield_options={"variant": variant, "threshold": float(threshold), "network": network,
+                                   "policy": policy})
     env.keep_finished = False
     policy = make_policy("random", env, seed=seed + 1)
     obs = env.observe()
@@ -63,14 +112,15 @@ def adjustment_rate(scene: str, variant: str, threshold: float, worlds: int = 64
 
 def calibrate(scene: str, variant: str, rate: float, worlds: int = 64, steps: int = 40, seed: int = 0,
               device: str = "cpu", network: str = "", tolerance: float = 0.005, iterations: int = 10,
-              progress=None) -> Calibration:
+              progress=None, policy: str = "") -> Calibration:
     """q_Th for an initial adjustment rate `rate` (a share in (0, 1)); see the module's docstring."""
     if not 0 < rate < 1:
         raise ValueError(f"calibrate: rate must be a share in (0, 1), got {rate!r}")
     lo, hi = 0.0, 1.0  # thresholds whose rates were above / below the requested one
     threshold, history = 0.5, []
     for i in range(iterations):
-        measured, risks = adjustment_rate(scene, variant, threshold, worlds, steps, seed, device, network)
+        measured, risks = adjustment_rate(scene, variant, threshold, worlds, steps, seed, device, network,
+                                          policy=policy)
         history.append((threshold, measured))
         if progress is not None:
             progress(i + 1, iterations)
@@ -210,47 +260,62 @@ TABLE_5_1_VARIANTS = ("A", "B2b")
 POLICIES = Path(__file__).resolve().parents[2] / "results" / "policies"
 
 
-def agent_name(scene: str, variant: str, rate: float, seed: int = 0) -> str:
-    """The committed task agent of a Table 5.1 row: results/policies/<this>/policy.pt."""
-    return f"{scene}-single-risk-{variant}-{rate:g}pct-s{seed}"
+def agent_name(scene: str, variant: str, rate: float, seed: int = 0, label: str = "") -> str:
+    """The committed task agent of a Table 5.1 row: results/policies/<this>/policy.pt (an experiment's stack adds
+    its label: human-single-risk-A-6.5pct-continue-s0)."""
+    return f"{scene}-single-risk-{variant}-{rate:g}pct-{label + '-' if label else ''}s{seed}"
+
+
+def table_5_1_stacks() -> list[Stack]:
+    """The stacks Table 5.1 has rows for: every scene's committed one, then each experiment whose backup policy and
+    networks are committed."""
+    scenes = list(dict.fromkeys(s for s, _ in THESIS_5_1))
+    return [Stack(s) for s in scenes] + [st for st in STACKS
+                                         if all(st.ready(v) for v in TABLE_5_1_VARIANTS)]
 
 
 def thresholds(out: Path, device: str = "cpu", progress=None) -> dict:
-    """q_Th per (scene, variant, rate) of Table 5.1, calibrated once and kept in OUT/risk_thresholds.json (the
-    training commands read them: `python -m benchmark.risk.thresholds`)."""
+    """q_Th per (stack, variant, rate) of Table 5.1 ("scene/variant/rate", an experiment "scene+label/..."),
+    calibrated once and kept in OUT/risk_thresholds.json (a training command takes its row's q_Th from there:
+    `--shield-option threshold=...`, scripts/gpu_jobs/*.txt)."""
     path = Path(out) / "risk_thresholds.json"
     table = json.loads(path.read_text()) if path.is_file() else {}
-    for (scene, rate) in THESIS_5_1:
-        for variant in TABLE_5_1_VARIANTS:
-            key = f"{scene}/{variant}/{rate:g}"
-            if key in table:
-                continue
-            cal = calibrate(scene, variant, rate / 100, device=device)
-            table[key] = dataclasses.asdict(cal)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
-            if progress is not None:
-                progress(len(table), 2 * len(THESIS_5_1))
+    todo = [(st, rate, variant) for st in table_5_1_stacks() for (scene, rate) in THESIS_5_1 if scene == st.scene
+            for variant in TABLE_5_1_VARIANTS]
+    for i, (st, rate, variant) in enumerate(todo):
+        key = f"{st.key}/{variant}/{rate:g}"
+        if key in table:
+            continue
+        o = st.options(variant)
+        cal = calibrate(st.scene, variant, rate / 100, device=device, network=o.get("network", ""),
+                        policy=o.get("policy", ""))
+        table[key] = dataclasses.asdict(cal)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
+        if progress is not None:
+            progress(i + 1, len(todo))
     return table
 
 
 def evaluate_agent(scene: str, agent: str, variant: str, threshold: float, episodes: int = 900,
-                   worlds: int = 300, seed: int = 0, device: str = "cpu") -> dict:
-    """`agent` ("random" or "ppo:PATH") behind the risk shield at q_Th: `episodes` reaching episodes of 8 s
-    (single targets) from random starts: target points/s, adjustment rate, episodes with a collision."""
-    return evaluate_shielded(scene, agent, "risk", {"variant": variant, "threshold": float(threshold)}, episodes,
-                             worlds, seed, device)
+                   worlds: int = 300, seed: int = 0, device: str = "cpu", options: dict | None = None) -> dict:
+    """`agent` ("random" or "ppo:PATH") behind the risk shield at q_Th (`options`: a stack's network and backup
+    policy, `Stack.options`): `episodes` reaching episodes of 8 s (single targets) from random starts: target
+    points/s, adjustment rate, episodes with a collision."""
+    return evaluate_shielded(scene, agent, "risk", {"variant": variant, "threshold": float(threshold)} |
+                             dict(options or {}), episodes, worlds, seed, device)
 
 
 def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int = 900, seconds: float = 120.0,
               progress=None) -> list[dict]:
-    """Table 5.1's rows: per scene, initial rate and variant (A, B2b) the calibrated q_Th, the random agent's
-    target points/s, and, where its agent is committed (`agent_name`), the trained agent's target points/s and
-    adjustment rate over `episodes` episodes and its time until collision (`benchmark.backup_study.waiting_time`,
-    one episode of up to `seconds` per world from starts where the backup is safe for 3 s). OUT/table_5_1.json,
-    rewritten after every row; a rerun keeps a finished row's evaluations where they were measured the same way
-    (same q_Th, episodes, worlds, device and, for the trained agent, the same policy file by SHA-1), so an
-    interrupted run or a newly published agent costs only the rows that changed."""
+    """Table 5.1's rows: per stack (`table_5_1_stacks`), initial rate and variant (A, B2b) the calibrated q_Th, the
+    random agent's target points/s, and, where its agent is committed (`agent_name`), the trained agent's target
+    points/s and adjustment rate over `episodes` episodes and its time until collision
+    (`benchmark.backup_study.waiting_time`, one episode of up to `seconds` per world from starts where the stack's
+    backup is safe for 3 s). OUT/table_5_1.json, rewritten after every row; a rerun keeps a finished row's
+    evaluations where they were measured the same way (same q_Th, episodes, worlds, device and, for the trained
+    agent, the same policy file by SHA-1), so an interrupted run or a newly published agent costs only the rows
+    that changed."""
     from benchmark.agents.ppo import file_digest
     from benchmark.backup_study import waiting_time
 
@@ -259,19 +324,25 @@ def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int =
     before = {}
     if path.is_file():
         for r in json.loads(path.read_text()):
-            before[(r["scene"], r["rate"], r["variant"])] = r
+            before[(r.get("stack", r["scene"]), r["rate"], r["variant"])] = r
     how = {"episodes": episodes, "worlds": worlds, "device": device, "seconds": seconds}
     rows = []
-    keys = [(s, r, v) for (s, r) in THESIS_5_1 for v in TABLE_5_1_VARIANTS]
-    for i, (scene, rate, variant) in enumerate(keys):
-        c = cal[f"{scene}/{variant}/{rate:g}"]
-        old = before.get((scene, rate, variant), {})
+    keys = [(st, r, v) for st in table_5_1_stacks() for (s, r) in THESIS_5_1 if s == st.scene
+            for v in TABLE_5_1_VARIANTS]
+    for i, (st, rate, variant) in enumerate(keys):
+        scene, options = st.scene, st.options(variant)
+        c = cal[f"{st.key}/{variant}/{rate:g}"]
+        old = before.get((st.key, rate, variant), {})
         same = old.get("threshold") == c["threshold"] and old.get("how") == how
         row = {"scene": scene, "rate": rate, "variant": variant, "threshold": c["threshold"],
                "calibrated_rate": c["rate"], "thesis": THESIS_5_1[(scene, rate)], "how": how,
                "random": old["random"] if same else evaluate_agent(scene, "random", variant, c["threshold"],
-                                                                   episodes, worlds, device=device)}
-        policy = POLICIES / agent_name(scene, variant, rate) / "policy.pt"
+                                                                   episodes, worlds, device=device,
+                                                                   options=options)}
+        if st.label:
+            row["stack"] = st.key
+            row["backup_policy"] = str(st.policy_file().relative_to(ROOT))
+        policy = POLICIES / agent_name(scene, variant, rate, label=st.label) / "policy.pt"
         if policy.is_file():
             sha1 = file_digest(policy)
             row["agent"] = str(policy.relative_to(POLICIES.parent.parent))
@@ -280,13 +351,15 @@ def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int =
                 row["trained"] = old["trained"]
             else:
                 row["trained"] = evaluate_agent(scene, f"ppo:{policy}", variant, c["threshold"], episodes, worlds,
-                                                device=device)
+                                                device=device, options=options)
                 w = waiting_time(scene, f"ppo:{policy}", shield="risk",
-                                 shield_options={"variant": variant, "threshold": c["threshold"]}, task="reach",
-                                 worlds=min(worlds, 64), seconds=seconds, safe_for=3.0, device=device)
+                                 shield_options={"variant": variant, "threshold": c["threshold"]} | options,
+                                 task="reach", worlds=min(worlds, 64), seconds=seconds, safe_for=3.0,
+                                 device=device, backup=st.policy_file())
                 row["trained"]["wait"] = dataclasses.asdict(w) | {"text": w.text()}
         rows.append(row)
-        path.write_text(json.dumps(rows + [before[k] for k in keys[i + 1:] if k in before], indent=1) + "\n")
+        rest = [before[(k.key, r, v)] for k, r, v in keys[i + 1:] if (k.key, r, v) in before]
+        path.write_text(json.dumps(rows + rest, indent=1) + "\n")
         if progress is not None:
             progress(i + 1, len(keys))
     return rows
@@ -299,8 +372,10 @@ def markdown_table_5_1(rows: list[dict]) -> str:
              "adjustment rate is the thesis' (`benchmark.risk.study.calibrate`; `results/thesis/"
              "risk_thresholds.json`). Random agent: 900 episodes of 8 s. Trained agent: the committed "
              "`results/policies/<scene>-single-risk-<variant>-<rate>pct-s0/`, 900 episodes; time until collision "
-             "from starts where the backup is safe for 3 s. Thesis / ours; regenerate with `shieldbench thesis "
-             "--table 5.1`.", "",
+             "from starts where the backup is safe for 3 s. A row \"<scene> on <backup>\" is ours, not the thesis': "
+             "the risk shield on another backup policy and networks trained on its rollouts "
+             "(`benchmark.risk.study.STACKS`), its agents `...-<rate>pct-<label>-s0`. Thesis / ours; regenerate "
+             "with `shieldbench thesis --table 5.1`.", "",
              "| scene, initial rate | variant | q_Th (rate) | random agent: target points/s | trained: target points/s "
              "| trained: adjustment rate | trained: time until collision | agent |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -311,7 +386,8 @@ def markdown_table_5_1(rows: list[dict]) -> str:
         ours_t = f"{tr['targets_per_second']:.2f}" if tr else "-"
         ours_a = f"{100 * tr['adjustment_rate']:.1f} %" if tr else "-"
         ours_w = tr["wait"]["text"] if tr else "-"
-        lines.append(f"| {r['scene']}, {r['rate']:g} % | {r['variant']} | {r['threshold']:.4f} "
+        scene = r["scene"] if "stack" not in r else f"{r['scene']} on {r['backup_policy'].split('/')[-2]}"
+        lines.append(f"| {scene}, {r['rate']:g} % | {r['variant']} | {r['threshold']:.4f} "
                      f"({100 * r['calibrated_rate']:.1f} %) | {t[0][k]} / {r['random']['targets_per_second']:.3f} | "
                      f"{t[1][k]} / {ours_t} | {t[2][k]} % / {ours_a} | {t[3][k]} s / {ours_w} | "
                      f"{r.get('agent', 'not trained yet')} |")
