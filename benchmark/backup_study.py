@@ -56,6 +56,8 @@ def backup_policy(scene: str, root: Path = POLICIES) -> Path:
 EXPERIMENTS = (
     ("human", "human-backup-continue-s0",
      "half the collision-free episodes go on from where they ended (EnvConfig.backup_continue 0.5)"),
+    ("ball", "ball-backup-continue-s0",
+     "half the collision-free episodes go on from where they ended (EnvConfig.backup_continue 0.5)"),
 )
 
 
