@@ -200,6 +200,7 @@ def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(
         {f"{s}/{v}/{r:g}": {"threshold": 0.5, "rate": r / 100} for s, r, v in keys}))
     policies = tmp_path / "policies"
     monkeypatch.setattr(study, "POLICIES", policies)
+    monkeypatch.setattr(study, "STACKS", ())  # the scenes' own stacks only (experiments: the next test)
     scene, rate, variant = keys[0]
     agent = policies / study.agent_name(scene, variant, rate) / "policy.pt"
     agent.parent.mkdir(parents=True)
