@@ -164,22 +164,28 @@ def waiting_time(scene: str, agent: str, shield: str = "kinematic", shield_optio
 
 def collision_free_share(scene: str, agent: str, episodes: int = 1000, seed: int = 0, device: str = "cpu",
                          worlds: int = 500) -> float:
-    """Table 4.7 A: the share of backup-task episodes (2 s from a random state in motion) without a collision."""
+    """Table 4.7 A: the share of backup-task episodes (2 s from a random state in motion) without a collision, over
+    each world's first ceil(episodes / worlds) episodes. (Counting the first `episodes` to end, as this did before
+    2026-12-20, favours collisions: a collided episode ends early, so the world's next one ends, and is counted,
+    before the collision-free episodes of other worlds reach their 2 s.)"""
     from benchmark.envs import make_env
 
     env = make_env(scene, task="backup", shield="kinematic", num_worlds=worlds, seed=seed, device=device,
                    episode_seconds=2.0, judge_samples=6)
     policy = _agent(agent, env, seed + 1)
-    free, done = 0, 0
+    per_world = -(-int(episodes) // worlds)
+    counted = np.zeros(worlds, int)
+    free = 0
     obs = env.observe()
     env.keep_finished = False
-    while done < episodes:
+    while (counted < per_world).any():
         obs, _, _, _, info = env.step(policy(obs))
         ended = info["episodes"]
-        take = min(len(ended), episodes - done)
-        free += int((~ended.collided[:take].any(axis=1)).sum())
-        done += take
-    return free / episodes
+        for k, w in enumerate(ended.world):
+            if counted[w] < per_world:
+                counted[w] += 1
+                free += int(not ended.collided[k].any())
+    return free / counted.sum()
 
 
 def hits_by_link(scene: str, agent: str, worlds: int = 250, steps: int = 60, seed: int = 5) -> dict:

@@ -246,6 +246,37 @@ def test_the_backup_study_counts_collisions_over_the_observed_time():
     assert lines[-1].startswith("| space: `space-x`, trained otherwise (not in the thesis) |") and "/ 80 %" in lines[-1]
 
 
+def test_the_collision_free_share_counts_each_worlds_first_episodes_not_the_first_to_end():
+    """Table 4.7 A: every world contributes its first ceil(episodes / worlds) episodes, collided or not, counted by
+    hand here in a twin environment (same seed: the same starts, throws and random actions); counting the first
+    episodes to end instead would over-count the short, collided ones."""
+    import numpy as np
+
+    from benchmark import backup_study
+    from benchmark.agents import make_policy
+    from benchmark.envs import make_env
+
+    worlds, per_world = 24, 2
+    share = backup_study.collision_free_share("ball", "random", episodes=worlds * per_world, worlds=worlds, seed=4)
+    twin = make_env("ball", task="backup", shield="kinematic", num_worlds=worlds, seed=4, episode_seconds=2.0,
+                    judge_samples=6)
+    policy = make_policy("random", twin, seed=5)
+    twin.keep_finished = False
+    outcomes = [[] for _ in range(worlds)]
+    first_to_end = []
+    obs = twin.observe()
+    while min(len(o) for o in outcomes) < per_world:
+        obs, _, _, _, info = twin.step(policy(obs))
+        ended = info["episodes"]
+        for k, w in enumerate(ended.world):
+            outcomes[w].append(bool(ended.collided[k].any()))
+            first_to_end.append(outcomes[w][-1])
+    by_hand = np.mean([not c for o in outcomes for c in o[:per_world]])
+    assert share == pytest.approx(by_hand)
+    biased = 1 - np.mean(first_to_end[:worlds * per_world])
+    assert 0 < by_hand < 1 and biased < by_hand  # the case shows the bias the per-world count removes
+
+
 def test_the_backup_policy_file_is_part_of_a_result_identity(backup_file, tmp_path):
     import shutil
 
