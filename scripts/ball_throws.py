@@ -2,7 +2,8 @@
 backup-task episodes, thesis 48 %): every world runs one episode of 2 s (20 decisions) behind the kinematic shield,
 and the report gives the throws per episode (a new ball once the last has flown past, section 4.6), the flight
 time, the share of episodes without a collision and the hits per throw; beside them what the thesis' 48 % would
-need: fewer hits per throw at our throw rate, or fewer throws at our hits per throw.
+need (48 % for a random agent, 91 % for the trained backup): fewer hits per throw at our throw rate, or fewer
+throws at our hits per throw.
 
     python scripts/ball_throws.py --agent random --out results/diagnostics/ball_throws.txt
 """
@@ -46,15 +47,17 @@ def throws(agent: str, worlds: int, seed: int, print=print) -> None:
     free = 1 - collided.mean()
     n = per_episode[~collided].mean()  # a whole episode's throws (a collided one stops counting at its collision)
     p_ours = collided.sum() / per_episode.sum()  # hits over the throws seen: the per-throw hazard, censoring kept
-    p_thesis = 1 - 0.48 ** (1 / n)
+    # Table 4.7 A of the thesis: random agent 48 %, its trained backup 91 %
+    ref, who = (0.48, "random agent") if agent == "random" else (0.91, "trained backup")
+    p_thesis = 1 - ref ** (1 / n)
     print(f"ball, {agent}: {worlds} episodes of 2 s (backup task, random states in motion, seed {seed})")
     print(f"throws in an episode without a collision (the one under way at the start included): mean {n:.2f}, min "
           f"{per_episode[~collided].min():.0f}, max {per_episode[~collided].max():.0f}; planned flight time median "
           f"{np.median(np.concatenate(flights)):.2f} s")
-    print(f"episodes without a collision: {free:.3f} (thesis Table 4.7 A, random agent: 0.48)")
-    print(f"hits per throw: {p_ours:.3f} ({collided.sum()} hits in {per_episode.sum():.0f} throws); the thesis' 48 % "
-          f"at our {n:.2f} throws per episode would need {p_thesis:.3f}, or at our hits per throw "
-          f"{np.log(0.48) / np.log(1 - p_ours):.2f} throws per episode")
+    print(f"episodes without a collision: {free:.3f} (thesis Table 4.7 A, {who}: {ref})")
+    print(f"hits per throw: {p_ours:.3f} ({collided.sum()} hits in {per_episode.sum():.0f} throws); the thesis' "
+          f"{ref:.0%} at our {n:.2f} throws per episode would need {p_thesis:.3f}, or at our hits per throw "
+          f"{np.log(ref) / np.log(1 - p_ours):.2f} throws per episode")
 
 
 def main():
