@@ -327,3 +327,28 @@ def test_table_5_4_puts_each_gpu_report_row_under_its_scene_and_worlds(tmp_path)
     assert "| ball | 10.7 % / 5.00 % |" in text
     assert "| ball | 4096 | 0.0010 % | 0.0020 % | 0.0030 % | 0.0040 % | 0.0050 % | 0.0060 % |" in text
     assert "space | 4096" not in text and "a GPU" in text
+
+
+def test_evaluate_shielded_counts_each_worlds_first_episodes():
+    """Table 5.1 / 5.3's episode figures come from each world's first episodes, collided or not (counted by hand in
+    a twin environment of the same seed), not from the first episodes to end (which favour the collided ones)."""
+    from benchmark.agents import make_policy
+    from benchmark.risk.study import evaluate_shielded
+
+    worlds, quota = 12, 2
+    options = {"variant": "A", "threshold": 0.74}  # about Table 5.1's first human q_Th: some episodes collide
+    got = evaluate_shielded("human", "random", "risk", options, episodes=worlds * quota, worlds=worlds, seed=3)
+    twin = make_env("human", task="reach", shield="risk", num_worlds=worlds, seed=3, shield_options=options)
+    policy = make_policy("random", twin, seed=4)
+    outcomes = [[] for _ in range(worlds)]
+    obs = twin.observe()
+    while min(len(o) for o in outcomes) < quota:
+        obs, _, _, _, info = twin.step(policy(obs))
+        e = info["episodes"]
+        for k, w in enumerate(e.world):
+            outcomes[w].append((float(e.targets_per_second_per_arm[k].sum()), bool(e.collided[k].any())))
+    first = [o for w in outcomes for o in w[:quota]]
+    assert got["episodes"] == worlds * quota
+    assert got["collision_share"] == pytest.approx(np.mean([c for _, c in first]))
+    assert got["targets_per_second"] == pytest.approx(np.mean([t for t, _ in first]))
+    assert 0 < got["collision_share"] < 1  # both outcomes occur, so the count matters

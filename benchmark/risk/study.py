@@ -29,6 +29,8 @@ THESIS_RATES = {"space": (14.0, 16.5), "ball": (15.0, 30.0), "human": (6.5, 7.5)
 # Table 5.4: computation time over trajectory time (%), one world on an i9-9900K core, A / B1 / B2a / B2b
 THESIS_5_4 = {"space": (8.7, 8.6, 8.6, 8.8), "ball": (10.7, 10.5, 11.1, 10.9), "human": (18.5, 17.6, 18.2, 18.6)}
 ROOT = Path(__file__).resolve().parents[2]
+# how evaluate_shielded counts episodes; part of Table 5.1's "how", so that rows counted otherwise are measured again
+EPISODE_COUNT = "each world's first episodes"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -325,7 +327,7 @@ def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int =
     if path.is_file():
         for r in json.loads(path.read_text()):
             before[(r.get("stack", r["scene"]), r["rate"], r["variant"])] = r
-    how = {"episodes": episodes, "worlds": worlds, "device": device, "seconds": seconds}
+    how = {"episodes": episodes, "worlds": worlds, "device": device, "seconds": seconds, "count": EPISODE_COUNT}
     rows = []
     keys = [(st, r, v) for st in table_5_1_stacks() for (s, r) in THESIS_5_1 if s == st.scene
             for v in TABLE_5_1_VARIANTS]
@@ -496,24 +498,30 @@ def table_5_3(out: Path, device: str = "cpu", worlds: int = 64, seconds: float =
 def evaluate_shielded(scene: str, agent: str, shield: str, options: dict, episodes: int = 900, worlds: int = 300,
                       seed: int = 0, device: str = "cpu") -> dict:
     """Target points/s, adjustment rate and collision share of `agent` behind any shield over `episodes`
-    reaching episodes of 8 s."""
+    reaching episodes of 8 s: each world's first ceil(episodes / worlds) episodes, as `benchmark.runner` counts
+    them (the first `episodes` to end, as counted before 2026-12-20, over-count the collided ones, which end
+    early)."""
     from benchmark.agents import make_policy
     from benchmark.envs import make_env
 
     env = make_env(scene, task="reach", shield=shield, num_worlds=worlds, seed=seed, device=device,
                    shield_options=options or None)
+    env.keep_finished = False
     policy = make_policy(agent, env, seed=seed + 1)
+    quota = -(-int(episodes) // worlds)
+    per_world = [[] for _ in range(worlds)]  # (target points/s, adjustment rate, collided) of its episodes
     obs = env.observe()
-    done = []
-    while sum(len(e) for e in done) < episodes:
+    while min(len(p) for p in per_world) < quota:
         obs, _, _, _, info = env.step(policy(obs))
-        if len(info["episodes"]):
-            done.append(info["episodes"])
-    tps = np.concatenate([e.targets_per_second_per_arm.sum(axis=1) for e in done])[:episodes]
-    adj = np.concatenate([e.adjustment_rate for e in done])[:episodes]
-    hit = np.concatenate([e.collided.any(axis=1) for e in done])[:episodes]
+        e = info["episodes"]
+        if len(e):
+            tps = e.targets_per_second_per_arm.sum(axis=1)
+            for k, w in enumerate(e.world):
+                if len(per_world[w]) < quota:
+                    per_world[w].append((tps[k], e.adjustment_rate[k], bool(e.collided[k].any())))
+    tps, adj, hit = (np.array(v, float) for v in zip(*[r for p in per_world for r in p][:episodes]))
     return {"episodes": int(len(tps)), "targets_per_second": float(tps.mean()), "adjustment_rate": float(adj.mean()),
-            "collision_share": float(hit.mean())}
+            "collision_share": float(hit.mean()), "count": EPISODE_COUNT}
 
 
 def markdown_table_5_3(rows: list[dict]) -> str:
