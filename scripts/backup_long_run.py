@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import argparse
 import collections
-import sys
 
 import numpy as np
 import warp as wp
+
+from diagnostic_report import Report  # scripts/ is on sys.path when a script runs
 
 
 def long_run(scene: str, policy: str, worlds: int, seconds: float, seed: int, print=print) -> None:
@@ -109,24 +110,14 @@ def main():
     parser.add_argument("--human-x", default="0.9,1.1", help="human scene: further x positions to stand the human at")
     parser.add_argument("--out", default=None, help="also write the report to this file (Warp's log stays out)")
     args = parser.parse_args()
-    wp.config.quiet = True
-    lines = []
-
-    def report(line: str) -> None:
-        lines.append(line)
-        sys.stdout.write(line + "\n")
-
-    command = " ".join(["python", "scripts/backup_long_run.py", *sys.argv[1:]])
-    report(f"# {command}")
+    report = Report("backup_long_run.py")
     long_run(args.scene, args.policy or f"ppo:results/policies/{args.scene}-backup-s0/policy.pt", args.worlds,
              args.seconds, args.seed, print=report)
     if args.scene == "human":
         human_reach(500, 256, args.seed, print=report)
         for x in (float(v) for v in args.human_x.split(",") if v.strip()):
             human_reach(500, 256, args.seed, print=report, human_x=x)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write("\n".join(lines) + "\n")
+    report.save(args.out)
 
 
 if __name__ == "__main__":

@@ -11,10 +11,10 @@ throws at our hits per throw.
 from __future__ import annotations
 
 import argparse
-import sys
 
 import numpy as np
-import warp as wp
+
+from diagnostic_report import Report  # scripts/ is on sys.path when a script runs
 
 
 def throws(agent: str, worlds: int, seed: int, print=print) -> None:
@@ -67,18 +67,9 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="also append the report to this file (Warp's log stays out)")
     args = parser.parse_args()
-    wp.config.quiet = True
-    lines = []
-
-    def report(line: str) -> None:
-        lines.append(line)
-        sys.stdout.write(line + "\n")
-
-    report("# " + " ".join(["python", "scripts/ball_throws.py", *sys.argv[1:]]))
+    report = Report("ball_throws.py")
     throws(args.agent, args.worlds, args.seed, print=report)
-    if args.out:
-        with open(args.out, "a") as f:
-            f.write("\n".join(lines) + "\n\n")
+    report.save(args.out, append=True)
 
 
 if __name__ == "__main__":

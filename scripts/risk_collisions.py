@@ -13,10 +13,10 @@ from __future__ import annotations
 
 import argparse
 import collections
-import sys
 
 import numpy as np
-import warp as wp
+
+from diagnostic_report import Report  # scripts/ is on sys.path when a script runs
 
 LOOKBACK = 10  # decisions before a collision that are classified (1 s)
 
@@ -96,19 +96,10 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="also append the report to this file (Warp's log stays out)")
     args = parser.parse_args()
-    wp.config.quiet = True
-    lines = []
-
-    def report(line: str) -> None:
-        lines.append(line)
-        sys.stdout.write(line + "\n")
-
-    report("# " + " ".join(["python", "scripts/risk_collisions.py", *sys.argv[1:]]))
+    report = Report("risk_collisions.py")
     options = {"variant": args.variant, "threshold": args.threshold, "network": args.network, "policy": args.backup}
     risk_collisions(args.scene, args.agent, options, args.worlds, args.seconds, args.seed, print=report)
-    if args.out:
-        with open(args.out, "a") as f:
-            f.write("\n".join(lines) + "\n\n")
+    report.save(args.out, append=True)
 
 
 if __name__ == "__main__":
