@@ -44,7 +44,6 @@ class Stack:
     label: str = ""
     backup: str = ""  # "": <scene>-backup-s0
     networks: str = ""  # "": <scene>
-    how: str = ""
 
     @property
     def key(self) -> str:
@@ -52,7 +51,7 @@ class Stack:
         return f"{self.scene}+{self.label}" if self.label else self.scene
 
     def policy_file(self) -> Path:
-        return ROOT / "results" / "policies" / (self.backup or f"{self.scene}-backup-s0") / "policy.pt"
+        return POLICIES / (self.backup or f"{self.scene}-backup-s0") / "policy.pt"
 
     def network_file(self, variant: str) -> Path:
         return ROOT / "results" / "risk" / f"{self.networks or self.scene}-{NETWORK_OF[check_variant(variant)]}" / \
@@ -68,15 +67,12 @@ class Stack:
         return self.policy_file().is_file() and self.network_file(variant).is_file()
 
 
-# Stacks of our own: the human backup trained on continuing episodes (Table 4.7 B 16 724 s against the committed
-# backup's 23.3 s, benchmark.backup_study.EXPERIMENTS) with networks trained on its rollouts; Table 5.1 gives it
-# rows of its own beside the scene's once its networks are committed
-STACKS = (
-    Stack("human", "continue", "human-backup-continue-s0", "human-continue",
-          "the human backup trained on continuing episodes (EnvConfig.backup_continue 0.5), its own dataset "
-          "(`shieldbench risk data --scene human --points 983040 --backup results/policies/human-backup-continue-s0/"
-          "policy.pt --out runs/risk-data/human-continue`) and networks"),
-)
+# Stacks of our own, Table 5.1 rows beside the scene's once their networks are committed. "continue": the human
+# backup trained on continuing episodes (EnvConfig.backup_continue 0.5; Table 4.7 B 16 724 s against the committed
+# backup's 23.3 s, benchmark.backup_study.EXPERIMENTS), its dataset (`shieldbench risk data --scene human --points
+# 983040 --backup results/policies/human-backup-continue-s0/policy.pt --out runs/risk-data/human-continue`) and the
+# networks trained on it (`shieldbench risk train ... --epochs 10 --out results/risk/human-continue-{action,state}`)
+STACKS = (Stack("human", "continue", "human-backup-continue-s0", "human-continue"),)
 
 
 @dataclasses.dataclass
@@ -259,7 +255,7 @@ THESIS_5_1 = {
     ("human", 7.5): ((0.003, 0.003), (0.49, 0.63), (16.3, 16.8), (191, 139)),
 }
 TABLE_5_1_VARIANTS = ("A", "B2b")
-POLICIES = Path(__file__).resolve().parents[2] / "results" / "policies"
+POLICIES = ROOT / "results" / "policies"
 
 
 def agent_name(scene: str, variant: str, rate: float, seed: int = 0, label: str = "") -> str:
