@@ -4,6 +4,8 @@ eq. 5.2 (and fails closed), and the calibrated threshold meets the requested adj
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -64,6 +66,65 @@ def test_generation_resumes_exactly_and_refuses_other_settings(tmp_path):
         dataset.generate("space", part, points=64, horizon=3, worlds=16, steps_per_chunk=2, seed=1)
     with pytest.raises(ValueError, match="no moving obstacles"):
         dataset.generate("one_iiwa", tmp_path / "x", points=8)
+
+
+SPACE_AGENT = Path(__file__).resolve().parents[1] / "results/policies/space-single-risk-A-14pct-s0/policy.pt"
+
+
+def test_agent_tuples_follow_the_agents_environment_and_actions_plus_noise(tmp_path):
+    """With `agent`: the states are the agent's own environment's (its policy file's configuration, this chunk's
+    seed) and a_t is its deterministic action plus the seeded noise, clipped; the environment executes a_t."""
+    from benchmark.agents.ppo import PPOPolicy
+    from benchmark.training import policy_file
+    from benchmark.training.config import TrainConfig
+
+    worlds, steps, seed, noise = 16, 3, 2, 0.4
+    dataset.generate("space", tmp_path, points=worlds * steps, horizon=4, worlds=worlds, steps_per_chunk=steps,
+                     seed=seed, agent=SPACE_AGENT, agent_noise=noise)
+    data = dataset.load(tmp_path)
+    meta = dataset.read_meta(tmp_path)
+    assert meta["agent_noise"] == noise and meta["agent_sha1"]
+    config = TrainConfig.from_dict(policy_file.load(SPACE_AGENT)[1]["train"]).env
+    assert config.task == "reach" and config.shield == "risk"
+    twin = make_env(config.replace(num_worlds=worlds, seed=dataset.chunk_seed(seed, 0)))
+    agent = PPOPolicy(SPACE_AGENT, twin)
+    rng = np.random.default_rng(dataset.chunk_seed(seed, 0) + 7)
+    obs = twin.observe()
+    for k in range(steps):
+        rows = slice(k * worlds, (k + 1) * worlds)
+        np.testing.assert_allclose(data["q"][rows], twin.state.q.numpy(), atol=1e-6)
+        expected = np.clip(agent(obs).numpy() + noise * rng.standard_normal((worlds, 7)), -1, 1)
+        np.testing.assert_allclose(data["action"][rows], expected, atol=1e-6)
+        obs = twin.step(data["action"][rows])[0]
+    assert np.abs(data["action"]).max() <= 1.0
+    with pytest.raises(ValueError, match="agent_noise"):
+        dataset.generate("space", tmp_path, points=worlds * steps, horizon=4, worlds=worlds, steps_per_chunk=steps,
+                         seed=seed, agent=SPACE_AGENT, agent_noise=0.1)
+    with pytest.raises(ValueError, match="trained in scene 'space'"):
+        dataset.generate("human", tmp_path / "h", points=8, worlds=8, steps_per_chunk=1, agent=SPACE_AGENT)
+
+
+def test_several_datasets_train_one_network_split_each(space_data, tmp_path):
+    """Two folders train one network: each is split by its own chunks, the held-out metrics come over all and per
+    folder, and folders labelled otherwise (another horizon) are refused."""
+    import json
+
+    other = tmp_path / "other"
+    dataset.generate("space", other, points=4096, horizon=10, worlds=512, steps_per_chunk=8, seed=4)
+    data, metas, train_idx, held = training.load_datasets([space_data, other])
+    n1 = len(dataset.load(space_data)["label"])
+    tr1, he1 = training.split(metas[0], n1)
+    np.testing.assert_array_equal(held[: len(he1)], he1)
+    assert len(held) > len(he1) and held[len(he1):].min() >= n1 and not set(train_idx) & set(held)
+    training.train([space_data, other], "action", tmp_path / "net", training.RiskTrainConfig(epochs=1, batch=256))
+    report = json.loads((tmp_path / "net" / "metrics.json").read_text())
+    per = report["held_out_per_dataset"]
+    assert sorted(per) == sorted([str(space_data), str(other)])
+    assert sum(m["A"]["points"] for m in per.values()) == report["held_out"]["A"]["points"] == len(held)
+    odd = tmp_path / "odd"
+    dataset.generate("space", odd, points=512, horizon=5, worlds=512, steps_per_chunk=1, seed=4)
+    with pytest.raises(ValueError, match="horizon"):
+        training.load_datasets([space_data, odd])
 
 
 def test_a_small_network_beats_a_constant_predictor(space_data, tmp_path):
@@ -295,8 +356,8 @@ def test_table_5_1_gives_an_experiment_stack_rows_of_its_own_once_its_files_are_
     assert [(r["rate"], r["variant"]) for r in ours] == [(r, v) for r in rates for v in study.TABLE_5_1_VARIANTS]
     assert all(r["backup_policy"] == "results/policies/human-backup-trial/policy.pt" for r in ours)
     assert sorted(c[1:3] for c in calibrated) == sorted((v, r / 100) for r in rates for v in ("A", "B2b"))
-    for _, variant, _, network, policy in calibrated:
-        assert network == str(action if variant == "A" else state) and policy == str(backup)
+    for _, variant, _, net, policy in calibrated:
+        assert net == str(action if variant == "A" else state) and policy == str(backup)
     table = json.loads((tmp_path / "risk_thresholds.json").read_text())
     assert {f"human+trial/{v}/{r:g}" for r in rates for v in ("A", "B2b")} <= set(table)
     ours_evaluated = [e for e in evaluated if e[4]]

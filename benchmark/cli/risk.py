@@ -34,6 +34,9 @@ def data_cmd(
     device: str = typer.Option("cpu", help="Warp device"),
     backup: Path = typer.Option(None, help="the backup policy whose rollouts label the tuples (a policy.pt; default "
                                            "the scene's results/policies/SCENE-backup-s0/policy.pt)"),
+    agent: Path = typer.Option(None, help="a trained task policy (policy.pt): its states and its actions plus noise "
+                                          "instead of the backup task's starts and random actions (not the thesis')"),
+    agent_noise: float = typer.Option(0.3, help="std of the Gaussian noise on the agent's actions (with --agent)"),
 ):
     """Generate (or complete: finished chunks are kept) the rollout dataset of a scene (section 5.3.1)."""
     from benchmark.risk import dataset
@@ -43,12 +46,14 @@ def data_cmd(
     out = out or Path("runs/risk-data") / scene
     if backup is not None and not backup.is_file():
         fail(f"risk data: --backup {backup} is not a file (a backup policy's policy.pt)")
+    if agent is not None and not agent.is_file():
+        fail(f"risk data: --agent {agent} is not a file (a trained task policy's policy.pt)")
     try:
         with progress_bar() as bar:
             task = bar.add_task(f"risk data {scene}", total=1)
             meta = dataset.generate(scene, out, points, horizon=horizon, seed=seed, device=device, worlds=worlds,
-                                    steps_per_chunk=steps_per_chunk, backup=backup,
-                                    progress=lambda done, total: bar.update(task, completed=done, total=total))
+                                    steps_per_chunk=steps_per_chunk, backup=backup, agent=agent,
+                                    agent_noise=agent_noise, progress=lambda done, total: bar.update(task, completed=done, total=total))
     except ValueError as err:
         fail(str(err))
     n = sum(c["points"] for c in meta["chunks"].values())
@@ -59,7 +64,8 @@ def data_cmd(
 
 @risk_app.command("train")
 def train_cmd(
-    data: Path = typer.Option(..., help="a dataset folder (shieldbench risk data)"),
+    data: list[Path] = typer.Option(..., help="a dataset folder (shieldbench risk data); repeat it to train on "
+                                              "several together (same scene, horizon and backup policy)"),
     network: str = typer.Option(..., help="action (variant A) or state (variants B1, B2a, B2b)"),
     out: Path = typer.Option(None, help="where network.pt and metrics.json go (default results/risk/SCENE-NETWORK)"),
     epochs: int = typer.Option(20, min=1),
@@ -69,7 +75,7 @@ def train_cmd(
     from benchmark.risk import dataset, training
 
     try:
-        meta = dataset.read_meta(data)
+        meta = dataset.read_meta(data[0])
         out = out or Path("results/risk") / f"{meta['scene']}-{network}"
         with progress_bar() as bar:
             task = bar.add_task(f"risk network {meta['scene']} {network}", total=epochs)
@@ -81,6 +87,13 @@ def train_cmd(
         console.print(f"{variant}: accuracy {m['accuracy']:.3f} precision {m['precision']:.3f} recall "
                       f"{m['recall']:.3f} AUC {m['auc']:.3f} ({m['points']} held-out tuples, "
                       f"{100 * m['positive_share']:.1f} % q = 1)", markup=False, highlight=False)
+    if len(data) > 1:
+        import json
+
+        for folder, per_variant in json.loads((out / "metrics.json").read_text())["held_out_per_dataset"].items():
+            console.print(f"  {folder}: " + ", ".join(f"{v} AUC {m['auc']:.3f} ({m['points']} tuples, "
+                                                      f"{100 * m['positive_share']:.1f} % q = 1)"
+                                                      for v, m in per_variant.items()), markup=False, highlight=False)
     console.print(f"wrote {out}/network.pt", markup=False, highlight=False)
 
 

@@ -10,6 +10,13 @@ states are the backup task's starts and the states that random motion leads to f
 starts afresh). A collision is any checked distance below zero (self, static or moving), `samples` checks per
 step (3 per 0.1 s: the thesis' 100 Hz).
 
+With `agent` (a trained task policy's file; ours, not the thesis'): the states are that agent's instead, in its
+own environment (its reaching task behind its own shield, as it is evaluated), and a_t is its action plus Gaussian
+noise of std `agent_noise` (clipped to [-1, 1]), labelled the same way; the environment then executes a_t through
+the agent's shield. A network trained on random actions only misses the dangerous actions of trained agents
+(`results/diagnostics/human_risk_collisions.txt`: most of their collisions follow a task action it rated safe);
+such tuples, added to the random ones (`benchmark.risk.training.train` takes several folders), show it those.
+
 On disk, a folder:
 
     meta.json          provenance: scene, horizon N, samples, seed, worlds, steps per chunk, the backup policy's
@@ -47,12 +54,11 @@ def _chunk_path(out: Path, k: int) -> Path:
 
 def generate(scene: str, out: Path, points: int, horizon: int | None = None, seed: int = 0, device: str = "cpu",
              worlds: int = 1024, steps_per_chunk: int = 16, samples: int = 3, backup: Path | None = None,
-             progress=None) -> dict:
+             agent: Path | None = None, agent_noise: float = 0.3, progress=None) -> dict:
     """Generate (or complete) the dataset in `out` to at least `points` tuples; returns its meta. A folder made
     with other settings is a ValueError (a dataset is one distribution)."""
     from benchmark.agents.backup import BackupPolicy, default_policy
     from benchmark.agents.ppo import file_digest
-    from benchmark.envs import make_env
     from benchmark.envs.forecast import make_forecast
     from benchmark.version import BENCHMARK_VERSION
     from scenes.catalog import scene_spec
@@ -67,10 +73,19 @@ def generate(scene: str, out: Path, points: int, horizon: int | None = None, see
     if points < 1 or worlds < 1 or steps_per_chunk < 1 or samples < 1:
         raise ValueError("risk data: points, worlds, steps_per_chunk and samples must be positive")
     backup = Path(backup) if backup else default_policy(scene)
+    if agent is not None:
+        agent = Path(agent)
+        if not agent.is_file():
+            raise ValueError(f"risk data: agent {agent} is not a file (a trained task policy's policy.pt)")
+        if not 0 <= agent_noise <= 2:
+            raise ValueError(f"risk data: agent_noise must be in [0, 2] (the std of the noise on actions in [-1, 1]), "
+                             f"got {agent_noise}")
     out = Path(out)
     settings = {"format": FORMAT, "scene": scene, "horizon": horizon, "samples": samples, "seed": int(seed),
                 "worlds": int(worlds), "steps_per_chunk": int(steps_per_chunk), "backup_policy": str(backup),
                 "backup_sha1": file_digest(backup), "benchmark_version": BENCHMARK_VERSION}
+    if agent is not None:  # absent for random actions, so that the datasets made before agents keep their meta
+        settings |= {"agent": str(agent), "agent_sha1": file_digest(agent), "agent_noise": float(agent_noise)}
     meta = read_meta(out) if (out / "meta.json").is_file() else None
     if meta is not None:
         changed = sorted(k for k, v in settings.items() if meta.get(k) != v)
@@ -88,8 +103,7 @@ def generate(scene: str, out: Path, points: int, horizon: int | None = None, see
         progress(done, chunks)
     for k in todo:
         start = time.perf_counter()
-        env = make_env(scene, task="backup", shield="kinematic", num_worlds=worlds, seed=chunk_seed(seed, k),
-                       device=device, episode_seconds=2.0, judge_samples=samples)
+        env, policy = _environment(scene, chunk_seed(seed, k), worlds, device, samples, agent)
         meta["env_hash"] = env.config.hash()
         labeler = LearnedBackupShield(env.scene, env.dt, LearnedBackupConfig(
             policy=str(backup), horizon=horizon, samples=samples, safety_distance=0.0, forecast="deterministic"),
@@ -98,9 +112,14 @@ def generate(scene: str, out: Path, points: int, horizon: int | None = None, see
         rows = {name: [] for name in FIELDS}
         import warp as wp
 
+        obs = env.observe() if policy is not None else None
         for _ in range(steps_per_chunk):
             s = env.state
-            action = wp.array(rng.uniform(-1, 1, (worlds, env.num_actions)).astype(np.float32), device=env.device)
+            if policy is None:
+                a = rng.uniform(-1, 1, (worlds, env.num_actions))
+            else:
+                a = np.clip(policy(obs).numpy() + agent_noise * rng.standard_normal((worlds, env.num_actions)), -1, 1)
+            action = wp.array(a.astype(np.float32), device=env.device)
             forecast = make_forecast(env, horizon + 1, samples, True)
             labeler.forecast = forecast
             roll = labeler.rollout((s.q, s.qd, s.qdd), action)
@@ -110,7 +129,7 @@ def generate(scene: str, out: Path, points: int, horizon: int | None = None, see
                                 ("moving1", forecast.observations[1]), ("closest", roll["closest"])):
                 rows[name].append(value.numpy().astype(np.float32))
             rows["label"].append(roll["unsafe"].numpy().astype(np.uint8))
-            env.step(action)
+            obs = env.step(action)[0]
         arrays = {name: np.concatenate(v) for name, v in rows.items()}
         tmp = out / f".chunk_{k:05d}.tmp.npz"
         np.savez_compressed(tmp, **arrays)
@@ -123,6 +142,28 @@ def generate(scene: str, out: Path, points: int, horizon: int | None = None, see
             progress(done, chunks)
     _write_meta(out, meta)
     return meta
+
+
+def _environment(scene: str, seed: int, worlds: int, device: str, samples: int, agent: Path | None):
+    """(environment, task policy or None) of one chunk: the backup task's starts for random actions; the agent's
+    own environment (its configuration from its policy file, with this chunk's worlds, seed and device) for an
+    agent's."""
+    from benchmark.envs import make_env
+
+    if agent is None:
+        return make_env(scene, task="backup", shield="kinematic", num_worlds=worlds, seed=seed, device=device,
+                        episode_seconds=2.0, judge_samples=samples), None
+    from benchmark.agents.ppo import PPOPolicy
+    from benchmark.training import policy_file
+    from benchmark.training.config import TrainConfig
+
+    _, meta = policy_file.load(agent)
+    config = TrainConfig.from_dict(meta["train"]).env.replace(num_worlds=worlds, seed=seed, device=device)
+    if config.scene != scene:
+        raise ValueError(f"risk data: agent {agent} was trained in scene {config.scene!r}, not {scene!r}")
+    env = make_env(config)
+    env.keep_finished = False  # no episode records are needed, and a long generation would pile them up
+    return env, PPOPolicy(agent, env)
 
 
 def _write_meta(out: Path, meta: dict):

@@ -6,6 +6,9 @@ with q = 1 drawn more often, as the thesis does against the classes' imbalance.
   (variant B2b's inputs), and B1 and B2a feed it approximations of s_{t+1} at run time (section 5.4).
 - Held out: every tenth chunk of the dataset (chunks 9, 19, ...; chunks are independent environments, so no
   held-out tuple shares a trajectory with a training one); with fewer than 10 chunks, a seeded tenth of the tuples.
+- Several datasets (e.g. a random agent's and a trained agent's, `benchmark.risk.dataset`'s `agent`) train one
+  network together when they share the scene, horizon, checks and backup policy; each is split as above, and the
+  held-out metrics are reported over all and per dataset.
 - Reported on the held-out tuples at the threshold 0.5, for every variant its network answers: accuracy,
   precision and recall on q = 1, the ROC AUC, and the share of q = 1.
 """
@@ -95,39 +98,78 @@ def fit(x: np.ndarray, y: np.ndarray, cfg: RiskTrainConfig, progress=None) -> ri
     return model
 
 
-def train(data_dir: Path, network: str, out: Path, cfg: RiskTrainConfig = RiskTrainConfig(), progress=None) -> dict:
-    """Train the scene's `network` (action | state) on the dataset in `data_dir`, write it to OUT/network.pt with
-    its held-out metrics (also OUT/metrics.json); returns the metrics per variant the network answers."""
+def load_datasets(data_dirs, seed: int = 0) -> tuple[dict, list[dict], np.ndarray, np.ndarray]:
+    """(arrays, metas, train index, held-out index) of one or several dataset folders, concatenated in order; a
+    clear error where they differ in what labels a tuple (scene, horizon, checks per step, backup policy)."""
+    dirs = [Path(d) for d in ([data_dirs] if isinstance(data_dirs, (str, Path)) else data_dirs)]
+    if not dirs:
+        raise ValueError("risk training: no dataset folder given")
+    metas = [risk_dataset.read_meta(d) for d in dirs]
+    for d, m in zip(dirs[1:], metas[1:]):
+        differ = [k for k in ("scene", "horizon", "samples", "backup_sha1") if m.get(k) != metas[0].get(k)]
+        if differ:
+            raise ValueError(f"risk training: {d} differs from {dirs[0]} in {', '.join(differ)} "
+                             f"({', '.join(f'{k}={m.get(k)!r} vs {metas[0].get(k)!r}' for k in differ)}); "
+                             "datasets trained together must label their tuples the same way")
+    parts, train_idx, held_idx, offset = [], [], [], 0
+    for d, m in zip(dirs, metas):
+        data = risk_dataset.load(d)
+        n = len(data["label"])
+        tr, he = split(m, n, seed)
+        parts.append(data)
+        train_idx.append(tr + offset)
+        held_idx.append(he + offset)
+        offset += n
+    data = {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
+    return data, metas, np.concatenate(train_idx), np.concatenate(held_idx)
+
+
+def train(data_dir, network: str, out: Path, cfg: RiskTrainConfig = RiskTrainConfig(), progress=None) -> dict:
+    """Train the scene's `network` (action | state) on the dataset in `data_dir` (a folder, or a list of folders
+    trained together: `load_datasets`), write it to OUT/network.pt with its held-out metrics (also
+    OUT/metrics.json, with several folders also per folder); returns the metrics per variant the network answers
+    over all held-out tuples."""
     import json
 
     from scenes import make as make_scene
 
     if network not in NETWORKS:
         raise ValueError(f"unknown risk network {network!r}; valid: {', '.join(NETWORKS)}")
-    meta = risk_dataset.read_meta(data_dir)
-    data = risk_dataset.load(data_dir)
+    dirs = [Path(d) for d in ([data_dir] if isinstance(data_dir, (str, Path)) else data_dir)]
+    data, metas, train_idx, held_idx = load_datasets(dirs, cfg.seed)
+    meta = metas[0]
+    sizes = [sum(c["points"] for c in m["chunks"].values()) for m in metas]
     scene = make_scene(meta["scene"], num_worlds=1, device="cpu")
     y = data["label"]
-    train_idx, held_idx = split(meta, len(y), cfg.seed)
     x = dataset_inputs(TRAINED_ON[network], data, scene.limits)
     start = time.perf_counter()
     model = fit(x[train_idx], y[train_idx], cfg, progress)
     seconds = time.perf_counter() - start
-    metrics = {}
+    metrics, per_dataset = {}, {}
+    bounds = np.cumsum([0] + sizes)
     for variant in VARIANTS:
         if NETWORK_OF[variant] != network:
             continue
         xv = x if variant == TRAINED_ON[network] else dataset_inputs(variant, data, scene.limits)
-        metrics[variant] = scores(y[held_idx], risk_network.predict(model, xv[held_idx]))
+        risk = risk_network.predict(model, xv[held_idx])
+        metrics[variant] = scores(y[held_idx], risk)
+        if len(dirs) > 1:
+            for d, lo, hi in zip(dirs, bounds[:-1], bounds[1:]):
+                inside = (held_idx >= lo) & (held_idx < hi)
+                per_dataset.setdefault(str(d), {})[variant] = scores(y[held_idx][inside], risk[inside])
     obstacles = scene.moving.observation_size if scene.moving is not None else 0
     provenance = {k: v for k, v in meta.items() if k != "chunks"} | {
-        "dir": str(data_dir), "points": int(len(y)), "positives": int(y.sum()), "train_points": int(len(train_idx)),
-        "held_out_points": int(len(held_idx))}
+        "dir": str(dirs[0]) if len(dirs) == 1 else [str(d) for d in dirs], "points": int(len(y)),
+        "positives": int(y.sum()), "train_points": int(len(train_idx)), "held_out_points": int(len(held_idx))}
+    if len(dirs) > 1:
+        provenance["datasets"] = [{k: v for k, v in m.items() if k != "chunks"} | {"dir": str(d), "points": n}
+                                  for d, m, n in zip(dirs, metas, sizes)]
     training = dataclasses.asdict(cfg) | {"wall_clock_s": round(seconds, 1), "device": "cpu",
                                           "torch_threads": torch.get_num_threads()}
     out = Path(out)
     risk_network.save(out / "network.pt", model, network, meta["scene"], scene.num_joints, obstacles, provenance,
                       training, metrics)
-    (out / "metrics.json").write_text(json.dumps({"network": network, "scene": meta["scene"], "dataset": provenance,
-                                                  "training": training, "held_out": metrics}, indent=1) + "\n")
+    report = {"network": network, "scene": meta["scene"], "dataset": provenance, "training": training,
+              "held_out": metrics} | ({"held_out_per_dataset": per_dataset} if per_dataset else {})
+    (out / "metrics.json").write_text(json.dumps(report, indent=1) + "\n")
     return metrics
