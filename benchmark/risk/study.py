@@ -72,7 +72,16 @@ class Stack:
 # backup's 23.3 s, benchmark.backup_study.EXPERIMENTS), its dataset (`shieldbench risk data --scene human --points
 # 983040 --backup results/policies/human-backup-continue-s0/policy.pt --out runs/risk-data/human-continue`) and the
 # networks trained on it (`shieldbench risk train ... --epochs 10 --out results/risk/human-continue-{action,state}`)
-STACKS = (Stack("human", "continue", "human-backup-continue-s0", "human-continue"),)
+# "agentdata": the same backup, its networks trained on that dataset together with tuples of the "continue" stack's
+# A and B2b 6.5 % agents (their own states, their actions plus noise of std 0.3), whose dangerous actions the
+# networks trained on random actions miss (results/diagnostics/human_risk_collisions.txt): for V in A, B2b
+# `shieldbench risk data --scene human --points 491520 --worlds 256 --steps-per-chunk 80 --seed 1 --agent
+# results/policies/human-single-risk-V-6.5pct-continue-s0/policy.pt --backup results/policies/human-backup-continue-s0/
+# policy.pt --out runs/risk-data/human-continue-agent-V-6.5`, then `shieldbench risk train --data runs/risk-data/
+# human-continue --data runs/risk-data/human-continue-agent-A-6.5 --data runs/risk-data/human-continue-agent-B2b-6.5
+# --network N --epochs 10 --out results/risk/human-agentdata-N` for N in action, state
+STACKS = (Stack("human", "continue", "human-backup-continue-s0", "human-continue"),
+          Stack("human", "agentdata", "human-backup-continue-s0", "human-agentdata"))
 
 
 @dataclasses.dataclass
