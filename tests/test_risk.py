@@ -368,7 +368,7 @@ def test_table_5_1_gives_an_experiment_stack_rows_of_its_own_once_its_files_are_
     assert len(waited) == 1 and waited[0]["backup"] == backup  # safe starts by the stack's backup
     assert waited[0]["shield_options"]["network"] == str(state)
     text = study.markdown_table_5_1(rows)
-    assert "| human on human-backup-trial, 6.5 % | B2b |" in text
+    assert "| human, stack trial (on human-backup-trial), 6.5 % | B2b |" in text
 
 
 def test_table_5_4_puts_each_gpu_report_row_under_its_scene_and_worlds(tmp_path):

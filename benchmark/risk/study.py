@@ -379,9 +379,10 @@ def markdown_table_5_1(rows: list[dict]) -> str:
              "adjustment rate is the thesis' (`benchmark.risk.study.calibrate`; `results/thesis/"
              "risk_thresholds.json`). Random agent: 900 episodes of 8 s. Trained agent: the committed "
              "`results/policies/<scene>-single-risk-<variant>-<rate>pct-s0/`, 900 episodes; time until collision "
-             "from starts where the backup is safe for 3 s. A row \"<scene> on <backup>\" is ours, not the thesis': "
-             "the risk shield on another backup policy and networks trained on its rollouts "
-             "(`benchmark.risk.study.STACKS`), its agents `...-<rate>pct-<label>-s0`. Thesis / ours; regenerate "
+             "from starts where the backup is safe for 3 s. A row \"<scene>, stack <label> (on <backup>)\" is ours, not "
+             "the thesis': the risk shield on another backup policy and networks trained on its rollouts "
+             "(`benchmark.risk.study.STACKS`, which says what each stack's networks learned from), its agents "
+             "`...-<rate>pct-<label>-s0`. Thesis / ours; regenerate "
              "with `shieldbench thesis --table 5.1`.", "",
              "| scene, initial rate | variant | q_Th (rate) | random agent: target points/s | trained: target points/s "
              "| trained: adjustment rate | trained: time until collision | agent |",
@@ -393,7 +394,8 @@ def markdown_table_5_1(rows: list[dict]) -> str:
         ours_t = f"{tr['targets_per_second']:.2f}" if tr else "-"
         ours_a = f"{100 * tr['adjustment_rate']:.1f} %" if tr else "-"
         ours_w = tr["wait"]["text"] if tr else "-"
-        scene = r["scene"] if "stack" not in r else f"{r['scene']} on {r['backup_policy'].split('/')[-2]}"
+        scene = r["scene"] if "stack" not in r else \
+            f"{r['scene']}, stack {r['stack'].split('+', 1)[1]} (on {r['backup_policy'].split('/')[-2]})"
         lines.append(f"| {scene}, {r['rate']:g} % | {r['variant']} | {r['threshold']:.4f} "
                      f"({100 * r['calibrated_rate']:.1f} %) | {t[0][k]} / {r['random']['targets_per_second']:.3f} | "
                      f"{t[1][k]} / {ours_t} | {t[2][k]} % / {ours_a} | {t[3][k]} s / {ours_w} | "
