@@ -13,7 +13,7 @@ step (3 per 0.1 s: the thesis' 100 Hz).
 With `agent` (a trained task policy's file; ours, not the thesis'): the states are that agent's instead, in its
 own environment (its reaching task behind its own shield, as it is evaluated), and a_t is its action plus Gaussian
 noise of std `agent_noise` (clipped to [-1, 1]), labelled the same way; the environment then executes a_t through
-the agent's shield. A network trained on random actions only misses the dangerous actions of trained agents
+the agent's shield. A network trained on random actions alone misses many dangerous actions of trained agents
 (`results/diagnostics/human_risk_collisions.txt`: most of their collisions follow a task action it rated safe);
 such tuples, added to the random ones (`benchmark.risk.training.train` takes several folders), show it those.
 
