@@ -31,9 +31,10 @@ mkdir -p .gpu_cache/kernels
 tar -C .gpu_cache -cf - $(cd .gpu_cache && find . -name "*.cubin" -o -name "*.meta") | xz -6 > .gpu/kernels.tar.xz
 [ -d .gpu/armar/armar ] || python -m benchmark.perf.armar_subset .gpu/armar
 # a part travels with the working tree (tracked and untracked-not-ignored files): 64 MiB less the tree, the
-# kernels and a margin
+# kernels and a margin of 6 MB for what is committed after packing (on 2026-12-20 a pack made with 2 MB no longer
+# fitted three hours and a few networks and agents later)
 tree=$(git ls-files -co --exclude-standard -z | du -cb --files0-from=- | tail -1 | cut -f1)
-part=$(( 67108864 - tree - $(stat -c %s .gpu/kernels.tar.xz) - 2000000 ))
+part=$(( 67108864 - tree - $(stat -c %s .gpu/kernels.tar.xz) - 6000000 ))
 ( cd .gpu && split -b "$part" -d -a 1 wheels.tar part. && rm wheels.tar )
 i=0
 for f in .gpu/part.*; do mkdir -p ".gpu/p$i"; mv "$f" ".gpu/p$i/"; i=$((i+1)); done
