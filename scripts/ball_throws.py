@@ -31,9 +31,9 @@ def throws(agent: str, worlds: int, seed: int, print=print) -> None:
     throws_seen = np.zeros(worlds)
     obs = env.observe()
     for _ in range(int(round(2.0 / env.dt))):
-        before = ball._counter.numpy().copy()
+        before = ball.throw_counter.numpy().copy()
         obs, _, _, _, info = env.step(act(obs))
-        after = ball._counter.numpy()
+        after = ball.throw_counter.numpy()
         throws_seen[alive] += (after - before)[alive]
         ended = info["episodes"]
         for k, w in enumerate(ended.world):

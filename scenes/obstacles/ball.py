@@ -143,6 +143,12 @@ class Ball(MovingObstacles):
             self._targets = wp.array(points.astype(np.float32), dtype=wp.vec3, device=self.device)
         return self._targets
 
+    @property
+    def throw_counter(self) -> wp.array:
+        """(W,) int32, read-only: the counter that numbers each world's throws (one up per throw drawn; `reseed`
+        moves it on by its offset), for callers that count throws between two steps (scripts/ball_throws.py)."""
+        return self._counter
+
     def reset(self, worlds=None):
         mask = world_mask(worlds, self.num_worlds, self.device)
         wp.copy(self.need, mask)
