@@ -304,7 +304,8 @@ def markdown(table: str, rows: list[dict]) -> str:
         lines = ["# Thesis Table 4.7 beside shieldbench", "",
                  "Backup policies trained on the backup task (section 4.6.1, eq. 4.11; "
                  "`results/policies/<scene>-backup-s0/`). A: share of 1000 episodes of 20 steps from random states "
-                 "in motion without a collision (each of 500 worlds' first 2 episodes). B: time until a collision from starts where the backup policy is "
+                 "in motion without a collision (each of 500 worlds' first 2 episodes). B: time until a collision "
+                 "from starts where the backup policy is "
                  "safe for 2 s (a twin environment with the same seed and obstacle futures runs it first), one "
                  "episode per kept world, total observed time over collisions. Thesis / ours; regenerate with "
                  "`shieldbench thesis --table 4.7`.", "",

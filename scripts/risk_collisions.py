@@ -80,7 +80,8 @@ def risk_collisions(scene: str, agent: str, options: dict, worlds: int, seconds:
     if ok.any():
         q = np.quantile(rated[ok], (0.1, 0.5, 0.9))
         print(f"q_hat of the last executed task action before a collision (q_Th {threshold:.4f}): 10 / 50 / 90 % "
-              f"quantiles {q[0]:.4f} / {q[1]:.4f} / {q[2]:.4f}; below q_Th / 2 in {(rated[ok] < threshold / 2).mean():.2f}")
+              f"quantiles {q[0]:.4f} / {q[1]:.4f} / {q[2]:.4f}; below q_Th / 2 in "
+              f"{(rated[ok] < threshold / 2).mean():.2f}")
 
 
 def main():

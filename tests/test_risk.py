@@ -111,11 +111,12 @@ def test_several_datasets_train_one_network_split_each(space_data, tmp_path):
 
     other = tmp_path / "other"
     dataset.generate("space", other, points=4096, horizon=10, worlds=512, steps_per_chunk=8, seed=4)
-    data, metas, train_idx, held = training.load_datasets([space_data, other])
+    data, metas, train_idx, held, source = training.load_datasets([space_data, other])
     n1 = len(dataset.load(space_data)["label"])
     tr1, he1 = training.split(metas[0], n1)
     np.testing.assert_array_equal(held[: len(he1)], he1)
     assert len(held) > len(he1) and held[len(he1):].min() >= n1 and not set(train_idx) & set(held)
+    assert (source[:n1] == 0).all() and (source[n1:] == 1).all() and len(source) == len(data["label"])
     training.train([space_data, other], "action", tmp_path / "net", training.RiskTrainConfig(epochs=1, batch=256))
     report = json.loads((tmp_path / "net" / "metrics.json").read_text())
     per = report["held_out_per_dataset"]

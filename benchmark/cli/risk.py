@@ -53,7 +53,8 @@ def data_cmd(
             task = bar.add_task(f"risk data {scene}", total=1)
             meta = dataset.generate(scene, out, points, horizon=horizon, seed=seed, device=device, worlds=worlds,
                                     steps_per_chunk=steps_per_chunk, backup=backup, agent=agent,
-                                    agent_noise=agent_noise, progress=lambda done, total: bar.update(task, completed=done, total=total))
+                                    agent_noise=agent_noise,
+                                    progress=lambda done, total: bar.update(task, completed=done, total=total))
     except ValueError as err:
         fail(str(err))
     n = sum(c["points"] for c in meta["chunks"].values())

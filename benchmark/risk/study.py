@@ -379,8 +379,8 @@ def markdown_table_5_1(rows: list[dict]) -> str:
              "adjustment rate is the thesis' (`benchmark.risk.study.calibrate`; `results/thesis/"
              "risk_thresholds.json`). Random agent: 900 episodes of 8 s. Trained agent: the committed "
              "`results/policies/<scene>-single-risk-<variant>-<rate>pct-s0/`, 900 episodes; time until collision "
-             "from starts where the backup is safe for 3 s. A row \"<scene>, stack <label> (on <backup>)\" is ours, not "
-             "the thesis': the risk shield on another backup policy and networks trained on its rollouts "
+             "from starts where the backup is safe for 3 s. A row \"<scene>, stack <label> (on <backup>)\" is "
+             "ours, not the thesis': the risk shield on another backup policy and networks trained on its rollouts "
              "(`benchmark.risk.study.STACKS`, which says what each stack's networks learned from), its agents "
              "`...-<rate>pct-<label>-s0`. Thesis / ours; regenerate "
              "with `shieldbench thesis --table 5.1`.", "",
@@ -430,7 +430,8 @@ def markdown_table_5_4(rows, where: str, gpu_reports=()) -> str:
         lines.append(f"| {scene} | " + " | ".join(cells) + " |")
     gpu = [(Path(p).name, json.loads(Path(p).read_text())) for p in gpu_reports]
     if gpu:
-        lines += ["", "Per world on one GPU (the issue's goal: the learned backup under 0.1 % of real time per world at "
+        lines += ["", "Per world on one GPU (the issue's goal: the learned backup under 0.1 % of real time per world "
+                      "at "
                   ">= 4096 worlds): computation time over trajectory time divided by the worlds stepped at once, from "
                   "`python -m benchmark.perf.gpu_suite --parts risk [--worlds N]` (" +
                   "; ".join(f"`results/perf/{name}`: {report['machine']}" for name, report in gpu) + ").", "",
@@ -476,7 +477,8 @@ def table_5_3(out: Path, device: str = "cpu", worlds: int = 64, seconds: float =
         w = waiting_time(SIMPLIFIED, "random", shield=shield, shield_options=options or None, task="reach",
                          worlds=worlds, seconds=seconds, safe_for=3.0, device=device)
         row = {"method": label, "shield": shield, "options": options, "thesis": thesis,
-               "random": dataclasses.asdict(w) | {"text": w.text(), "adjustment_rate": w.adjustment_rate}} | (extra or {})
+               "random": dataclasses.asdict(w) | {"text": w.text(), "adjustment_rate": w.adjustment_rate}} | \
+            (extra or {})
         name = f"{SIMPLIFIED}-single-{'risk-A' if shield == 'risk' else 'qp'}-s0"
         policy = POLICIES / name / "policy.pt"
         if policy.is_file() and label != "A at the QP's rate":
@@ -537,7 +539,8 @@ def markdown_table_5_3(rows: list[dict]) -> str:
              "by shields and judge). A: the risk shield with the action network, q_Th calibrated to the thesis' 7.1 % "
              "initial adjustment rate of a random agent; QP: the QP safety layer (Pham et al.) with the end effector "
              "and the obstacles as spheres. Random agent: time until a collision from starts where the backup policy "
-             "is safe for 3 s (the same starts for all), adjustment rate over those episodes; the third row is A with q_Th "
+             "is safe for 3 s (the same starts for all), adjustment rate over those episodes; the third row is A "
+             "with q_Th "
              "calibrated to the QP layer's measured adjustment rate (not in the thesis). Thesis / ours; "
              "regenerate with `shieldbench thesis --table 5.3`.", "",
              "| method | random: adjustment rate | random: time until collision | trained: target points/s | "

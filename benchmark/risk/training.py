@@ -98,10 +98,16 @@ def fit(x: np.ndarray, y: np.ndarray, cfg: RiskTrainConfig, progress=None) -> ri
     return model
 
 
-def load_datasets(data_dirs, seed: int = 0) -> tuple[dict, list[dict], np.ndarray, np.ndarray]:
-    """(arrays, metas, train index, held-out index) of one or several dataset folders, concatenated in order; a
-    clear error where they differ in what labels a tuple (scene, horizon, checks per step, backup policy)."""
-    dirs = [Path(d) for d in ([data_dirs] if isinstance(data_dirs, (str, Path)) else data_dirs)]
+def folders(data_dirs) -> list[Path]:
+    """One dataset folder or several, as a list."""
+    return [Path(d) for d in ([data_dirs] if isinstance(data_dirs, (str, Path)) else data_dirs)]
+
+
+def load_datasets(data_dirs, seed: int = 0) -> tuple[dict, list[dict], np.ndarray, np.ndarray, np.ndarray]:
+    """(arrays, metas, train index, held-out index, source) of one or several dataset folders, concatenated in
+    order (source: each tuple's folder, 0, 1, ...); a clear error where they differ in what labels a tuple (scene,
+    horizon, checks per step, backup policy)."""
+    dirs = folders(data_dirs)
     if not dirs:
         raise ValueError("risk training: no dataset folder given")
     metas = [risk_dataset.read_meta(d) for d in dirs]
@@ -111,17 +117,14 @@ def load_datasets(data_dirs, seed: int = 0) -> tuple[dict, list[dict], np.ndarra
             raise ValueError(f"risk training: {d} differs from {dirs[0]} in {', '.join(differ)} "
                              f"({', '.join(f'{k}={m.get(k)!r} vs {metas[0].get(k)!r}' for k in differ)}); "
                              "datasets trained together must label their tuples the same way")
-    parts, train_idx, held_idx, offset = [], [], [], 0
-    for d, m in zip(dirs, metas):
-        data = risk_dataset.load(d)
-        n = len(data["label"])
-        tr, he = split(m, n, seed)
-        parts.append(data)
-        train_idx.append(tr + offset)
-        held_idx.append(he + offset)
-        offset += n
+    parts = [risk_dataset.load(d) for d in dirs]
+    sizes = [len(p["label"]) for p in parts]
+    offsets = np.cumsum([0] + sizes[:-1])
+    halves = [split(m, n, seed) for m, n in zip(metas, sizes)]
     data = {name: np.concatenate([p[name] for p in parts]) for name in parts[0]}
-    return data, metas, np.concatenate(train_idx), np.concatenate(held_idx)
+    source = np.repeat(np.arange(len(dirs)), sizes)
+    return (data, metas, np.concatenate([tr + o for (tr, _), o in zip(halves, offsets)]),
+            np.concatenate([he + o for (_, he), o in zip(halves, offsets)]), source)
 
 
 def train(data_dir, network: str, out: Path, cfg: RiskTrainConfig = RiskTrainConfig(), progress=None) -> dict:
@@ -135,10 +138,9 @@ def train(data_dir, network: str, out: Path, cfg: RiskTrainConfig = RiskTrainCon
 
     if network not in NETWORKS:
         raise ValueError(f"unknown risk network {network!r}; valid: {', '.join(NETWORKS)}")
-    dirs = [Path(d) for d in ([data_dir] if isinstance(data_dir, (str, Path)) else data_dir)]
-    data, metas, train_idx, held_idx = load_datasets(dirs, cfg.seed)
+    dirs = folders(data_dir)
+    data, metas, train_idx, held_idx, source = load_datasets(dirs, cfg.seed)
     meta = metas[0]
-    sizes = [sum(c["points"] for c in m["chunks"].values()) for m in metas]
     scene = make_scene(meta["scene"], num_worlds=1, device="cpu")
     y = data["label"]
     x = dataset_inputs(TRAINED_ON[network], data, scene.limits)
@@ -146,7 +148,6 @@ def train(data_dir, network: str, out: Path, cfg: RiskTrainConfig = RiskTrainCon
     model = fit(x[train_idx], y[train_idx], cfg, progress)
     seconds = time.perf_counter() - start
     metrics, per_dataset = {}, {}
-    bounds = np.cumsum([0] + sizes)
     for variant in VARIANTS:
         if NETWORK_OF[variant] != network:
             continue
@@ -154,16 +155,16 @@ def train(data_dir, network: str, out: Path, cfg: RiskTrainConfig = RiskTrainCon
         risk = risk_network.predict(model, xv[held_idx])
         metrics[variant] = scores(y[held_idx], risk)
         if len(dirs) > 1:
-            for d, lo, hi in zip(dirs, bounds[:-1], bounds[1:]):
-                inside = (held_idx >= lo) & (held_idx < hi)
+            for i, d in enumerate(dirs):
+                inside = source[held_idx] == i
                 per_dataset.setdefault(str(d), {})[variant] = scores(y[held_idx][inside], risk[inside])
     obstacles = scene.moving.observation_size if scene.moving is not None else 0
     provenance = {k: v for k, v in meta.items() if k != "chunks"} | {
         "dir": str(dirs[0]) if len(dirs) == 1 else [str(d) for d in dirs], "points": int(len(y)),
         "positives": int(y.sum()), "train_points": int(len(train_idx)), "held_out_points": int(len(held_idx))}
     if len(dirs) > 1:
-        provenance["datasets"] = [{k: v for k, v in m.items() if k != "chunks"} | {"dir": str(d), "points": n}
-                                  for d, m, n in zip(dirs, metas, sizes)]
+        provenance["datasets"] = [{k: v for k, v in m.items() if k != "chunks"} | {"dir": str(d),
+                                  "points": int((source == i).sum())} for i, (d, m) in enumerate(zip(dirs, metas))]
     training = dataclasses.asdict(cfg) | {"wall_clock_s": round(seconds, 1), "device": "cpu",
                                           "torch_threads": torch.get_num_threads()}
     out = Path(out)
