@@ -34,12 +34,22 @@ def main():
     stacks = {st.label: st for st in study.STACKS} | {"": study.Stack(args.scene)}
     thresholds = json.loads((study.ROOT / "results" / "thesis" / "risk_thresholds.json").read_text())
     policy = study.POLICIES / args.agent / "policy.pt"
+    # everything checked before the first (minutes-long) evaluation
+    if not policy.is_file():
+        raise SystemExit(f"no agent {policy} (a folder of results/policies/)")
+    for label in (args.own, args.other):
+        if label not in stacks:
+            raise SystemExit(f"unknown stack {label!r}; valid: {', '.join(repr(k) for k in stacks)}")
+        if stacks[label].policy_file() != stacks[args.own].policy_file():
+            raise SystemExit(f"stack '{label}' stands on another backup policy than '{args.own}'")
+        key = f"{stacks[label].key}/{args.variant}/{args.rate:g}"
+        if key not in thresholds:
+            raise SystemExit(f"no q_Th for {key} in results/thesis/risk_thresholds.json (shieldbench thesis "
+                             "--table 5.1 calibrates every stack's)")
     report(f"{args.scene}: ppo:{policy.relative_to(study.ROOT)} (trained behind stack '{args.own}'), variant "
            f"{args.variant}, initial rate {args.rate:g} %")
     for label in (args.own, args.other):
         st = stacks[label]
-        if st.policy_file() != stacks[args.own].policy_file():
-            raise SystemExit(f"stack '{label}' stands on another backup policy than '{args.own}'")
         threshold = thresholds[f"{st.key}/{args.variant}/{args.rate:g}"]["threshold"]
         options = st.options(args.variant)
         e = study.evaluate_agent(args.scene, f"ppo:{policy}", args.variant, threshold, options=options)
