@@ -86,6 +86,19 @@ class Waiting:
         return f"{self.time_to_collision:.1f} s"
 
 
+def observed_as(agent: str) -> dict:
+    """The backup-task environment fields a policy was trained to observe with: {"backup_observation": ...} from a
+    "ppo:PATH" policy file's header ({} for the thesis' observation and for other agents)."""
+    if not agent.startswith("ppo:"):
+        return {}
+    from benchmark.agents.ppo import policy_path
+    from benchmark.training import policy_file
+
+    _, meta = policy_file.load(policy_path(agent))
+    how = meta.get("env", {}).get("backup_observation", "thesis")
+    return {} if how == "thesis" else {"backup_observation": how}
+
+
 def _agent(name: str, env, seed: int):
     from benchmark.agents import make_policy
 
@@ -98,6 +111,8 @@ def _safe_starts(scene: str, task: str, worlds: int, seconds: float, seed: int, 
     a collision (the twin environment: same seed, same starts, same obstacle futures)."""
     from benchmark.envs import make_env
 
+    if task == "backup":
+        env_fields = env_fields | observed_as(f"ppo:{backup}")
     twin = make_env(scene, task=task, shield="kinematic", num_worlds=worlds, seed=seed, device=device, **env_fields)
     policy = _agent(f"ppo:{backup}", twin, seed) if task == "backup" else None
     if policy is None:
@@ -129,6 +144,8 @@ def waiting_time(scene: str, agent: str, shield: str = "kinematic", shield_optio
     options = dict(shield_options or {})
     if shield == "learned_backup":
         options.setdefault("policy", str(backup))
+    if task == "backup":
+        fields |= observed_as(agent)
     env = make_env(scene, task=task, shield=shield, num_worlds=worlds, seed=seed, device=device,
                    shield_options=options or None, **fields)
     policy = _agent(agent, env, seed + 1)
@@ -171,7 +188,7 @@ def collision_free_share(scene: str, agent: str, episodes: int = 1000, seed: int
     from benchmark.envs import make_env
 
     env = make_env(scene, task="backup", shield="kinematic", num_worlds=worlds, seed=seed, device=device,
-                   episode_seconds=2.0, judge_samples=6)
+                   episode_seconds=2.0, judge_samples=6, **observed_as(agent))
     policy = _agent(agent, env, seed + 1)
     per_world = -(-int(episodes) // worlds)
     counted = np.zeros(worlds, int)
@@ -199,7 +216,7 @@ def hits_by_link(scene: str, agent: str, worlds: int = 250, steps: int = 60, see
     from benchmark.envs import make_env
 
     env = make_env(scene, task="backup", shield="kinematic", num_worlds=worlds, seed=seed, device="cpu",
-                   episode_seconds=2.0, judge_samples=6)
+                   episode_seconds=2.0, judge_samples=6, **observed_as(agent))
     policy = make_policy(agent, env, seed=seed + 1)
     names, pairs = env.scene.capsules.names, env.scene.pairs
     hits, other = collections.Counter(), collections.Counter()

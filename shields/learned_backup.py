@@ -8,8 +8,10 @@ chapter 3, moves the setpoints; the backup policy's network is evaluated inside 
 device), and the distances of every checked pose of every step are computed in one launch after it. N = 0 checks
 only the candidate step. The check rate is `samples` per step (3 per 0.1 s: the thesis' 100 Hz).
 
-The backup policy and the forecasts come from the layer above, as data: `backup(q, qd, qdd, obstacles) -> action`
-(W, J) (`benchmark.agents.backup.BackupPolicy`: a policy trained on the backup task, eq. 4.11), and
+The backup policy and the forecasts come from the layer above, as data: `backup(q, qd, qdd, obstacles, capsules=None,
+sample=0) -> action` (W, J) (`benchmark.agents.backup.BackupPolicy`: a policy trained on the backup task, eq. 4.11;
+`capsules`, `sample`: the forecast's rigid moving capsules and the index of the check at the step's start, for a
+policy that observes where they are; None: where they are now), and
 `shield.forecast`, a `scenes.obstacles.Forecast` of N + 1 steps that the environment sets before every decision.
 
 Two ways to run the N + 1 steps (`LearnedBackupConfig.rollout`):
@@ -350,7 +352,7 @@ class LearnedBackupShield:
             cur, qdd_next = (q, qd, qdd), qdd_task
             for i in range(N + 1):
                 if i > 0:  # a backup step: the policy's action where the rollout stands, the obstacles forecast there
-                    a = self.backup(*cur, f.observations[i])
+                    a = self.backup(*cur, f.observations[i], capsules=f.capsules, sample=i * n - 1)
                     qdd_next = self.kinematic.next_acceleration(a, *cur)
                 qs = self.kinematic.interpolate(*cur, qdd_next, n)[0]
                 wp.launch(_put_kernel, dim=qs.shape, inputs=[qs, i * n], outputs=[poses], device=self.device)

@@ -148,7 +148,7 @@ def test_bad_rollout_options_are_clear_errors():
     env = make_env("space", shield="kinematic", num_worlds=2)
     with pytest.raises(ValueError, match="rollout='fused' needs a backup policy"):
         LearnedBackupShield(env.scene, env.dt, LearnedBackupConfig(rollout="fused"),
-                            backup=lambda q, qd, qdd, obstacles: q)  # a policy without its network's arrays
+                            backup=lambda q, qd, qdd, obstacles, **_: q)  # a policy without its network's arrays
 
 
 @pytest.mark.parametrize("scene", ["space", "ball"])

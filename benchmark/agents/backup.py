@@ -37,7 +37,7 @@ import numpy as np
 import torch
 import warp as wp
 
-from benchmark.envs import kernels
+from benchmark.envs import kernels, relative
 from shields.learned_backup import (LANES, NetworkArrays, activate, lanes_vector,
                                      observe_normalised)
 
@@ -469,6 +469,17 @@ class BackupPolicy:
         blocks = [("q", J), ("qd", J), ("qdd", J)]
         if scene.moving is not None:
             blocks.append(("moving", scene.moving.observation_size))
+        # a backup trained with EnvConfig.backup_observation "relative" also observes each robot capsule's vector to
+        # the nearest rigid moving obstacle (benchmark.envs.relative), built here from the poses asked about
+        self.scene = scene
+        self.relative = None
+        if relative.BLOCK in [name for name, _ in self.meta.get("observation_layout", {}).get("blocks", [])]:
+            self.relative = relative.RelativeObservation(scene)
+            blocks.append((relative.BLOCK, self.relative.size))
+            if self.inference == "warp":
+                raise ValueError(f"backup policy file {self.path}: it observes the vectors to the moving obstacles "
+                                 "(benchmark.envs.relative), which the Warp inference does not build; use "
+                                 "inference='torch'")
         layout_ = {"scene": scene.name, "joints": list(scene.limits.names), "task": "backup", "targets": None,
                    "blocks": blocks}
         policy_file.check_layout(self.meta, layout_, f"backup policy file {self.path}")
@@ -487,6 +498,9 @@ class BackupPolicy:
         """The network as Warp arrays for the learned-backup shield's fused rollout (`LearnedBackupConfig.rollout =
         "fused"`), read out of the policy file whatever `inference` is (a network `extract` does not understand is
         a ValueError)."""
+        if self.relative is not None:
+            raise ValueError(f"backup policy file {self.path}: it observes the vectors to the moving obstacles "
+                             "(benchmark.envs.relative), which the fused rollout does not build; use rollout='loop'")
         if self._arrays is None:
             network = self.network
             if network is None or network.layout != "fused":
@@ -503,10 +517,14 @@ class BackupPolicy:
                              f"{self._out_size} joints")
         return net
 
-    def observe(self, q, qd, qdd, obstacles) -> wp.array:
+    def observe(self, q, qd, qdd, obstacles, capsules=None, sample: int = 0) -> wp.array:
+        """The backup task's observation of joint states q, qd, qdd (W, J) and the obstacles' observation (W, size).
+        A relative policy also needs the rigid moving capsules (p0, p1, radius), each (W, S, M), of which time
+        `sample` is taken; None: the scene's obstacles where they are now."""
         W = q.shape[0]
+        extra = 0 if self.relative is None else self.relative.size
         if self._obs is None or self._obs.shape[0] != W:
-            size = 3 * q.shape[1] + (obstacles.shape[1] if obstacles is not None else 0)
+            size = 3 * q.shape[1] + (obstacles.shape[1] if obstacles is not None else 0) + extra
             self._obs = wp.empty((W, size), dtype=wp.float32, device=self.device)
             self._no_targets = wp.zeros((W, 0), dtype=wp.vec3, device=self.device)
             self._no_moving = wp.zeros((W, 0), dtype=wp.float32, device=self.device)
@@ -514,12 +532,19 @@ class BackupPolicy:
                   inputs=[q, qd, qdd, *self._scales, self._no_targets, self._no_targets,
                           self._no_moving if obstacles is None else obstacles],
                   outputs=[self._obs], device=self.device)
+        if self.relative is not None:
+            if capsules is None:
+                if W != self.scene.num_worlds:
+                    raise ValueError(f"backup policy file {self.path}: {W} states but the scene's obstacles are in "
+                                     f"{self.scene.num_worlds} worlds; pass the moving capsules for each state")
+                capsules, sample = self.scene.moving.rigid_capsules_now(1), 0
+            self.relative.write(q, capsules, self._obs, self._obs.shape[1] - extra, sample)
         return self._obs
 
-    def __call__(self, q, qd, qdd, obstacles) -> wp.array:
+    def __call__(self, q, qd, qdd, obstacles, capsules=None, sample: int = 0) -> wp.array:
         if self.network is not None:  # the observation is built in the network's first kernel
             return self.network(q, qd, qdd, obstacles)
-        obs = self.observe(q, qd, qdd, obstacles)
+        obs = self.observe(q, qd, qdd, obstacles, capsules, sample)
         with torch.inference_mode():
             action = self.module(wp.to_torch(obs)).clamp(-1.0, 1.0).contiguous()
         return wp.from_torch(action)

@@ -24,7 +24,8 @@ def register(app: typer.Typer, perf_app: typer.Typer):
 
 
 def _env_config(scene, task, targets, shield, shield_option, penalty, worlds, device, seed, fidelity, reward_on,
-                judge_samples, episode_seconds, bookkeeping="auto", backup_continue=0.0):
+                judge_samples, episode_seconds, bookkeeping="auto", backup_continue=0.0,
+                backup_observation="thesis"):
     from benchmark import registry
     from benchmark.envs import EnvConfig
     from benchmark.training import training_bookkeeping
@@ -37,7 +38,7 @@ def _env_config(scene, task, targets, shield, shield_option, penalty, worlds, de
         return EnvConfig(scene=scene, task=task, targets=targets, shield=shield, shield_config=shield_config,
                          penalty=penalty, num_worlds=worlds, device=device, seed=seed, fidelity=fidelity,
                          reward_on=reward_on, judge_samples=judge_samples, episode_seconds=episode_seconds,
-                         backup_continue=backup_continue,
+                         backup_continue=backup_continue, backup_observation=backup_observation,
                          bookkeeping=training_bookkeeping(scene, bookkeeping, task))
     except ValueError as err:
         fail(str(err))
@@ -61,6 +62,8 @@ def train_cmd(
                                                  "on the device in static scenes, no host read per step)"),
     backup_continue: float = typer.Option(0.0, help="backup task: the share of episodes without a collision after "
                                                    "which the next goes on from where it ended (0: random starts)"),
+    backup_observation: str = typer.Option("thesis", help="backup task: thesis, or relative (also each robot "
+                                                          "capsule's vector to the nearest rigid moving obstacle)"),
     iterations: int = typer.Option(300, min=1, help="PPO iterations in total"),
     steps_per_iteration: int = typer.Option(24, min=1, help="env steps per world and iteration"),
     learning_rate: float = typer.Option(1e-3, help="initial learning rate (adaptive schedule)"),
@@ -74,7 +77,8 @@ def train_cmd(
     from benchmark.training import TrainConfig, train
 
     env = _env_config(scene, task, targets, shield, shield_option, penalty, worlds, device, seed, fidelity,
-                      reward_on, judge_samples, episode_seconds, bookkeeping, backup_continue)
+                      reward_on, judge_samples, episode_seconds, bookkeeping, backup_continue,
+                      backup_observation)
     try:
         cfg = TrainConfig(env=env, iterations=iterations, steps_per_iteration=steps_per_iteration,
                           learning_rate=learning_rate, entropy_coef=entropy_coef, save_every=save_every)

@@ -20,7 +20,8 @@ _PLURAL = {"task": "tasks", "targets": "target modes", "shield": "shields", "fid
 
 # Fields added after benchmark version 3's rows were stored, with their defaults: left out of the identity (and so
 # of the config hash) while they have them.
-_ADDED_LATER = {"torque_limit_scale": 1.0, "bookkeeping": "host", "backup_continue": 0.0}
+_ADDED_LATER = {"torque_limit_scale": 1.0, "bookkeeping": "host", "backup_continue": 0.0,
+                "backup_observation": "thesis"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,6 +62,9 @@ class EnvConfig:
     # start (section 4.6.1's starts: 0). So the backup policy also learns from the states it drives itself into in
     # long runs (Table 4.7 B), which random starts rarely show (results/diagnostics/human_backup_long_run.txt)
     backup_continue: float = 0.0
+    # the backup task's observation: "thesis" (section 4.6.1: the joints and the obstacles' own part) or "relative"
+    # (also, per robot capsule, the vector to the nearest rigid moving obstacle; ours, benchmark.envs.relative)
+    backup_observation: str = "thesis"
 
     def __post_init__(self):
         import scenes
@@ -108,6 +112,18 @@ class EnvConfig:
         if self.backup_continue and (self.task != "backup" or self.bookkeeping != "host"):
             raise ValueError(f"backup_continue: only the backup task's episodes go on from where they ended, with "
                              f"the host bookkeeping; got task {self.task!r}, bookkeeping {self.bookkeeping!r}")
+        from benchmark.envs.relative import OBSERVATIONS
+        from scenes.obstacles import NUM_RIGID
+
+        if self.backup_observation not in OBSERVATIONS:
+            raise ValueError(f"unknown backup_observation {self.backup_observation!r}; valid: "
+                             f"{', '.join(OBSERVATIONS)}")
+        if self.backup_observation != "thesis" and self.task != "backup":
+            raise ValueError(f"backup_observation {self.backup_observation!r}: only the backup task observes "
+                             f"otherwise than the thesis, got task {self.task!r}")
+        if self.backup_observation == "relative" and not NUM_RIGID.get(scene_spec(self.scene).moving, 0):
+            raise ValueError(f"backup_observation 'relative': the vectors to the rigid moving obstacles need a "
+                             f"scene with them (ball, space), scene {self.scene!r} has none")
         if self.reward_on not in ("actual", "setpoints"):
             raise ValueError(f"unknown reward_on {self.reward_on!r}; valid: actual, setpoints")
         if self.shield_config is not None:

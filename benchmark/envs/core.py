@@ -14,7 +14,8 @@ One decision step, in named phases (as Isaac Lab's `DirectRLEnv`):
 
 Observations (W, obs_size): the controlled joints' setpoints normalised to [-1, 1] (position within its range,
 continuous joints as angle / pi; velocity / v_max; acceleration / a_max), then per active target its position
-and its offset from the nearest allowed tip, then the moving obstacles' observation where the scene has them,
+and its offset from the nearest allowed tip, then the moving obstacles' observation where the scene has them
+(and, with EnvConfig.backup_observation "relative", each robot capsule's vector to them: benchmark.envs.relative),
 then the task's own part s_Ta where it has one (basketball: the hoop, section 5.4).
 
 Actions (W, num_actions): the J joint actions a_Ki, then the task's own components a_Ta (section 5.4;
@@ -42,6 +43,7 @@ from benchmark.envs.config import EnvConfig
 from benchmark.envs.device_books import DeviceBooks
 from benchmark.envs.episodes import Episode, Episodes
 from benchmark.envs.forecast import make_forecast
+from benchmark.envs.relative import BLOCK as RELATIVE_BLOCK, RelativeObservation
 from benchmark.envs.state import EnvState
 from scenes.arrays import as_warp
 from scenes.scene import POSE_MARGIN_MOVING, SAFETY_DISTANCE, Scene, make as make_scene
@@ -99,8 +101,11 @@ class BatchedEnv:
             if config.bookkeeping == "device":
                 raise ValueError("bookkeeping: the basketball task keeps its books on the host (bookkeeping='host')")
             self.task_state = BasketballTask(scene, self.dt, config.judge_samples, seed=int(self.rng.integers(2**31)))
+        # the backup task's vectors to the moving obstacles (EnvConfig.backup_observation "relative")
+        self.relative = RelativeObservation(scene) if config.backup_observation == "relative" else None
         self.observation_size = 3 * self.num_joints + 6 * self.num_targets + \
             (0 if scene.moving is None else scene.moving.observation_size) + \
+            (0 if self.relative is None else self.relative.size) + \
             (0 if self.task_state is None else self.task_state.observation_size)
         self.state = EnvState.allocate(self.num_worlds, self.num_joints, self.num_targets, self.num_arms,
                                        len(self.reward_terms), self.device)
@@ -351,6 +356,9 @@ class BatchedEnv:
                   inputs=[s.q, s.qd, s.qdd, self._p_mid, self._p_scale, self._v_scale, self._a_scale,
                           s.target if self.num_targets else self._no_targets, s.nearest, moving],
                   outputs=[self._obs], device=self.device)
+        if self.relative is not None:  # after the moving obstacles' own part
+            self.relative.write(s.q, scene.moving.rigid_capsules_now(1), self._obs,
+                                3 * self.num_joints + 6 * self.num_targets + scene.moving.observation_size)
         if self.task_state is not None:  # s_Ta after the robot's and the moving obstacles' parts
             self.task_state.observe(self._obs, self.observation_size - self.task_state.observation_size)
         return self._obs
@@ -365,6 +373,8 @@ class BatchedEnv:
             blocks += [(f"target{k}", 3), (f"target{k}_offset", 3)]
         if self.scene.moving is not None:
             blocks.append(("moving", self.scene.moving.observation_size))
+        if self.relative is not None:
+            blocks.append((RELATIVE_BLOCK, self.relative.size))
         if self.task_state is not None:
             from benchmark.envs.basketball import OBSERVATION_BLOCKS
 

@@ -32,6 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backup-continue", type=float, default=0.0,
                    help="backup task: the share of episodes without a collision after which the next goes on from "
                         "where it ended (default 0: random starts only, section 4.6.1)")
+    p.add_argument("--backup-observation", default="thesis", choices=("thesis", "relative"),
+                   help="backup task: the thesis' observation, or also each robot capsule's vector to the nearest "
+                        "rigid moving obstacle (benchmark.envs.relative)")
     p.add_argument("--iterations", type=int, default=2000)
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget of this call")
     p.add_argument("--kernel-cache", type=Path, default=None)
@@ -61,6 +64,7 @@ def main(argv=None):
                                     fidelity=args.fidelity, reward_on=args.reward_on,
                                     judge_samples=args.judge_samples, dt=args.dt,
                                     episode_seconds=args.episode_seconds, backup_continue=args.backup_continue,
+                                    backup_observation=args.backup_observation,
                                     bookkeeping=training_bookkeeping(args.scene, args.bookkeeping, args.task)),
                       iterations=args.iterations)
 
