@@ -58,6 +58,9 @@ EXPERIMENTS = (
      "half the collision-free episodes go on from where they ended (EnvConfig.backup_continue 0.5)"),
     ("ball", "ball-backup-continue-s0",
      "half the collision-free episodes go on from where they ended (EnvConfig.backup_continue 0.5)"),
+    ("ball", "ball-backup-relative-continue-s0",
+     "it also observes each link's vector to the ball (EnvConfig.backup_observation 'relative'), and half the "
+     "collision-free episodes go on (backup_continue 0.5)"),
 )
 
 

@@ -65,7 +65,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--worlds", type=int, default=500)
     parser.add_argument("--sequences", type=int, default=64, help="open-loop action sequences per world (K)")
-    parser.add_argument("--agent", default="ppo:results/policies/ball-backup-s0/policy.pt")
+    parser.add_argument("--agent", action="append", default=None,
+                        help="the agents compared (repeatable; default the committed ball backup)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help="also write the report to this file")
     args = parser.parse_args()
@@ -74,12 +75,14 @@ def main():
     import warp as wp
 
     from benchmark.agents import make_policy
+    from benchmark.backup_study import observed_as
     from benchmark.envs import make_env
 
     w, k = args.worlds, args.sequences
     runs = {}
-    for name in (args.agent, "random"):
-        env = make_env("ball", num_worlds=w, seed=args.seed, **EPISODE)
+    for name in (args.agent or ["ppo:results/policies/ball-backup-s0/policy.pt"]) + ["random"]:
+        # each agent observes as it was trained (the same starts and throws whatever it observes)
+        env = make_env("ball", num_worlds=w, seed=args.seed, **EPISODE, **observed_as(name))
         ends = first_throw_ends(env.scene.moving)
         runs[name] = through_first_throw(env, make_policy(name, env, seed=args.seed + 1), ends)
     env = make_env("ball", num_worlds=w, seed=args.seed, **EPISODE)

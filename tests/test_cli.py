@@ -40,6 +40,14 @@ def test_bad_options_are_reported():
     assert result.exit_code != 0 and "float32 or float64" in result.output
 
 
+def test_thesis_scenes_are_checked(tmp_path):
+    result = runner.invoke(app, ["thesis", "--table", "4.7", "--scene", "moon", "--out", str(tmp_path)])
+    assert result.exit_code != 0 and "'moon'" in result.output and "space, ball, human" in result.output
+    result = runner.invoke(app, ["thesis", "--table", "4.3", "--scene", "ball", "--out", str(tmp_path)])
+    assert result.exit_code != 0 and "only Tables 4.7, 4.8" in result.output
+    assert not list(tmp_path.iterdir())  # nothing evaluated, nothing written
+
+
 def test_render_and_record(tmp_path):
     result = runner.invoke(app, ["render", "--scene", "one_iiwa", "--out", str(tmp_path / "s.png"), "--poses", "2"])
     assert result.exit_code == 0, result.output

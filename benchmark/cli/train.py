@@ -167,6 +167,8 @@ def thesis_cmd(
     device: str = typer.Option("cpu", help="Warp device for the evaluation"),
     worlds: int = typer.Option(300, min=1, help="worlds evaluated in parallel"),
     out: Path = typer.Option(Path("results/thesis"), help="where the evaluation rows and the table go"),
+    scene: list[str] = typer.Option([], "--scene", help="Tables 4.7 / 4.8: evaluate only these scenes' rows "
+                                                       "(repeatable; the others' stored rows are kept)"),
 ):
     """The thesis' trained-agent table beside ours: every committed policy evaluated on 900 episodes of 8 s,
     written to OUT/table_<N>.md (rows without a policy say "not trained yet")."""
@@ -188,10 +190,16 @@ def thesis_cmd(
         (out / f"table_{table.replace('.', '_')}.md").write_text(text)
         console.print(text, markup=False, highlight=False)
         return
+    if scene and table not in backup_study.TABLES:
+        fail(f"--scene: only Tables {', '.join(backup_study.TABLES)} are evaluated per scene")
     if table in backup_study.TABLES:  # the learned backup's study (section 4.6.2)
+        unknown = [s for s in scene if s not in backup_study.SCENES]
+        if unknown:
+            fail(f"--scene: {', '.join(map(repr, unknown))}; Table {table} has the scenes "
+                 f"{', '.join(backup_study.SCENES)}")
         with progress_bar() as bar:
             task = bar.add_task(f"table {table}", total=1)
-            rows = backup_study.evaluate(table, out, device=device,
+            rows = backup_study.evaluate(table, out, device=device, scenes=tuple(scene) or backup_study.SCENES,
                                          progress=lambda done, total: bar.update(task, completed=done, total=total))
         text = backup_study.markdown(table, rows)
         (out / f"table_{table.replace('.', '_')}.md").write_text(text)
