@@ -35,12 +35,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backup-observation", default="thesis", choices=("thesis", "relative"),
                    help="backup task: the thesis' observation, or also each robot capsule's vector to the nearest "
                         "rigid moving obstacle (benchmark.envs.relative)")
+    p.add_argument("--hidden", default=None, metavar="W1,W2,...",
+                   help="the actor's and critic's hidden layer widths (default TrainConfig's, 128,128)")
     p.add_argument("--iterations", type=int, default=2000)
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget of this call")
     p.add_argument("--kernel-cache", type=Path, default=None)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--resume", action="store_true")
     return p
+
+
+def hidden(text: str) -> tuple:
+    """"256,256,128" -> (256, 256, 128); anything else is a clear error."""
+    try:
+        widths = tuple(int(w) for w in text.split(","))
+    except ValueError:
+        widths = ()
+    if not widths or min(widths) < 1:
+        raise SystemExit(f"--hidden: positive layer widths separated by commas, got {text!r}")
+    return widths
 
 
 def main(argv=None):
@@ -66,7 +79,7 @@ def main(argv=None):
                                     episode_seconds=args.episode_seconds, backup_continue=args.backup_continue,
                                     backup_observation=args.backup_observation,
                                     bookkeeping=training_bookkeeping(args.scene, args.bookkeeping, args.task)),
-                      iterations=args.iterations)
+                      iterations=args.iterations, **({} if args.hidden is None else {"hidden": hidden(args.hidden)}))
 
     def progress(done, total, r):
         unit = "baskets/s" if args.task == "basketball" else "targets/s"  # a basket is the hoop task's target
