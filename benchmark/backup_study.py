@@ -299,8 +299,13 @@ def _read(out: Path, name: str) -> list[dict]:
     return json.loads(path.read_text()) if path.is_file() else []
 
 
+def _sorted(rows) -> list[dict]:
+    """Rows in the tables' order: by scene, forecast, then the scene's backup before its experiments."""
+    return sorted(rows, key=lambda r: (SCENES.index(r["scene"]), r.get("forecast", ""), r.get("variant", "")))
+
+
 def _write(out: Path, name: str, rows):
-    rows = sorted(rows, key=lambda r: (SCENES.index(r["scene"]), r.get("forecast", ""), r.get("variant", "")))
+    rows = _sorted(rows)
     out.mkdir(parents=True, exist_ok=True)
     (out / name).write_text(json.dumps(rows, indent=1, default=float) + "\n")
 
@@ -311,11 +316,11 @@ TABLES = ("4.7", "4.8")  # Table 4.9 comes with 4.8 (the same runs)
 def evaluate(table: str, out: Path, device: str = "cpu", worlds: int | None = None, seconds: float | None = None,
              progress=None, scenes=SCENES) -> list[dict]:
     if table == "4.7":
-        return table_4_7(out, device=device, worlds=worlds or 256, seconds=seconds or 200.0, progress=progress,
-                         scenes=scenes)
+        return _sorted(table_4_7(out, device=device, worlds=worlds or 256, seconds=seconds or 200.0,
+                                 progress=progress, scenes=scenes))
     if table == "4.8":
-        return table_4_8(out, device=device, worlds=worlds or 64, seconds=seconds or 120.0, progress=progress,
-                         scenes=scenes)
+        return _sorted(table_4_8(out, device=device, worlds=worlds or 64, seconds=seconds or 120.0,
+                                 progress=progress, scenes=scenes))
     raise ValueError(f"backup study: no table {table!r}; tables: {', '.join(TABLES)}")
 
 

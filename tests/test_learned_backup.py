@@ -323,3 +323,16 @@ def test_hits_by_link_accounts_for_every_collided_episode():
     assert sum(r["moving_hits"].values()) + sum(r["other_collisions"].values()) == collided
     scene_capsules = set(make_env("ball", num_worlds=1).scene.capsules.names)
     assert r["moving_hits"] and set(r["moving_hits"]) <= scene_capsules
+
+
+def test_the_tables_keep_the_scene_order_when_one_scene_is_evaluated_afresh(tmp_path):
+    """`shieldbench thesis --table 4.7 --scene S` re-evaluates S's rows and keeps the others' stored ones; the table
+    comes out in scene order (the scene's backup before its experiments) whatever order they were stored in."""
+    import json
+
+    from benchmark import backup_study
+
+    stored = [{"scene": "human"}, {"scene": "ball", "variant": "x"}, {"scene": "space"}, {"scene": "ball"}]
+    (tmp_path / "table_4_7.json").write_text(json.dumps(stored))
+    rows = backup_study.evaluate("4.7", tmp_path, scenes=())  # nothing evaluated: the stored rows only
+    assert rows == [{"scene": "space"}, {"scene": "ball"}, {"scene": "ball", "variant": "x"}, {"scene": "human"}]
