@@ -112,8 +112,7 @@ class EnvConfig:
         if self.backup_continue and (self.task != "backup" or self.bookkeeping != "host"):
             raise ValueError(f"backup_continue: only the backup task's episodes go on from where they ended, with "
                              f"the host bookkeeping; got task {self.task!r}, bookkeeping {self.bookkeeping!r}")
-        from benchmark.envs.relative import OBSERVATIONS
-        from scenes.obstacles import NUM_RIGID
+        from benchmark.envs.relative import OBSERVATIONS, check_scene
 
         if self.backup_observation not in OBSERVATIONS:
             raise ValueError(f"unknown backup_observation {self.backup_observation!r}; valid: "
@@ -121,9 +120,8 @@ class EnvConfig:
         if self.backup_observation != "thesis" and self.task != "backup":
             raise ValueError(f"backup_observation {self.backup_observation!r}: only the backup task observes "
                              f"otherwise than the thesis, got task {self.task!r}")
-        if self.backup_observation == "relative" and not NUM_RIGID.get(scene_spec(self.scene).moving, 0):
-            raise ValueError(f"backup_observation 'relative': the vectors to the rigid moving obstacles need a "
-                             f"scene with them (ball, space), scene {self.scene!r} has none")
+        if self.backup_observation == "relative":
+            check_scene(self.scene)
         if self.reward_on not in ("actual", "setpoints"):
             raise ValueError(f"unknown reward_on {self.reward_on!r}; valid: actual, setpoints")
         if self.shield_config is not None:

@@ -6,8 +6,11 @@ subtracted).
 
 Why: the thesis' observation leaves the network to learn the robot's forward kinematics before it can tell
 whether a ball already on its way will hit a link; the committed ball backup gets through the first throw of an
-episode in 73 % of the starts where a constant action gets through in 90 % (results/diagnostics/ball_dodge.txt).
-These vectors give it where each link is relative to the obstacle directly.
+episode in 73 % of the starts, some constant corner action of the mapping in 90 %
+(results/diagnostics/ball_dodge.txt). These vectors give it where each link is relative to the obstacle directly.
+Measured: it does not help there. A ball backup trained with them (results/policies/ball-backup-relative-continue-s0)
+learns the same curve and evaluates alike (results/thesis/table_4_7.md: 52 % collision-free episodes, 54 % without
+them) and gets through the first throw in 71 %.
 
 Computed from the poses' capsule endpoints (`scenes.Scene.capsule_positions`) and the rigid moving capsules
 (`rigid_capsules_at` or a forecast's `capsules`), so the environment and the learned-backup shield's background
@@ -34,14 +37,15 @@ def robot_capsules(scene) -> np.ndarray:
     return np.flatnonzero(~np.asarray(scene.capsules.moving, bool)).astype(np.int32)
 
 
-def check_scene(scene) -> None:
-    if scene.moving is None or not scene.moving.num_rigid:
+def check_scene(name: str) -> None:
+    """A clear error unless scene `name` has rigid moving obstacles to point at (ball, space; the human's capsules
+    move with its joints)."""
+    from scenes.catalog import scene_spec
+    from scenes.obstacles import NUM_RIGID
+
+    if not NUM_RIGID.get(scene_spec(name).moving, 0):
         raise ValueError(f"backup_observation 'relative': the vectors to the rigid moving obstacles need a scene "
-                         f"with them (ball, space), scene {scene.name!r} has none")
-
-
-def size(scene) -> int:
-    return 3 * len(robot_capsules(scene))
+                         f"with them (ball, space), scene {name!r} has none")
 
 
 @wp.kernel
@@ -69,7 +73,7 @@ class RelativeObservation:
     their time `sample`, into out (W, size) from column `offset`."""
 
     def __init__(self, scene):
-        check_scene(scene)
+        check_scene(scene.name)
         self.scene = scene
         self.robot = wp.array(robot_capsules(scene), dtype=wp.int32, device=scene.device)
         self.radius = wp.array(np.asarray(scene.capsules.radius, np.float32), dtype=wp.float32, device=scene.device)
