@@ -161,11 +161,12 @@ def policy_name(env: dict) -> str:
 
 
 def publish(run_dir: Path, root: Path = POLICIES_DIR, name: str | None = None, command: str | None = None) -> Path:
-    """Copy a finished training run's policy, config and learning curve to results/policies/<name>/ (small files
-    only: no checkpoints, no TensorBoard logs); `name` defaults to `policy_name` (Table 5.1's agents name their
+    """Copy a finished training run's policy, config and learning curve (gzipped) to results/policies/<name>/
+    (small files only: no checkpoints, no TensorBoard logs); `name` defaults to `policy_name` (Table 5.1's agents name their
     initial adjustment rate: benchmark.risk.study.agent_name); `command`, how the run was trained, goes into the
     summary so that the agent is reproducible. Returns the policy's new path."""
     from benchmark.training import policy_file as pf
+    from benchmark.training.trainer import publish_curve
 
     run_dir = Path(run_dir)
     _, meta = pf.load(run_dir / "policy.pt")
@@ -173,8 +174,9 @@ def publish(run_dir: Path, root: Path = POLICIES_DIR, name: str | None = None, c
     name = name or policy_name(env)
     dest = root / name
     dest.mkdir(parents=True, exist_ok=True)
-    for f in ("policy.pt", "config.json", "progress.json"):
+    for f in ("policy.pt", "config.json"):
         shutil.copy2(run_dir / f, dest / f)
+    publish_curve(run_dir, dest)
     summary = {k: meta[k] for k in ("iterations", "env_steps", "wall_clock_s")} | {
         "device": meta["provenance"]["device"], "machine": meta["provenance"]["machine"],
         "seed": meta["provenance"]["seed"], "commit": meta["provenance"]["commit"]} | (

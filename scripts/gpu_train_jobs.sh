@@ -5,7 +5,8 @@
 #   [ONLY="name ..."] bash scripts/gpu_train_jobs.sh OUT MINUTES JOBS [--resume]
 # (ONLY: these jobs of the list, e.g. when a session has a single short device call)
 # after bash scripts/gpu_prepare.sh JOBS here (the wheels, the kernels compiled ahead for exactly these jobs) and
-# .gpu/pN/install.sh there, with .gpu/armar carried where a job trains ARMAR-6.
+# .gpu/pN/install.sh there (which also installs ARMAR-6's description; a pack made before 2026-12-21 needs
+# .gpu/armar carried where a job trains ARMAR-6).
 set -u
 OUT=$1
 MINUTES=$2

@@ -121,8 +121,15 @@ def test_publish_copies_a_run_and_the_table_names_what_is_missing(tmp_path):
     summary = json.loads((path.parent / "summary.json").read_text())
     assert summary["env_steps"] == result.env_steps and summary["seed"] == 5 and summary["device"] == "cpu"
     assert not (path.parent / "checkpoints").exists() and "command" not in summary
+    # the learning curve travels gzipped, the same records (and the same bytes for the same curve)
+    from benchmark.training.trainer import read_curve
+
+    assert not (path.parent / "progress.json").exists()
+    assert read_curve(path.parent) == read_curve(tmp_path / "run") and len(read_curve(path.parent)) == 1
+    curve = (path.parent / "progress.json.gz").read_bytes()
     again = thesis.publish(tmp_path / "run", root=tmp_path / "policies", name="named", command="python -m x")
     assert json.loads((again.parent / "summary.json").read_text())["command"] == "python -m x"
+    assert (again.parent / "progress.json.gz").read_bytes() == curve
     text = thesis.markdown("4.3", [{"row": row, "ours": None} for row in thesis.TABLE_4_3])
     assert text.count("not trained yet") == 8 and "| one iiwa, single target | 1.11 / not trained yet" in text
 

@@ -234,15 +234,17 @@ def evaluate(policy: str, worlds: int = EVAL_WORLDS, seconds: float = EVAL_SECON
 
 
 def publish(run_dir: Path, dest: Path, command: str | None = None) -> Path:
-    """Copy a run's policy.pt, config.json and progress.json to `dest` and write summary.json: the config, seed,
+    """Copy a run's policy.pt, config.json and learning curve (progress.json.gz) to `dest` and write summary.json: the config, seed,
     device, env steps, wall-clock, the command, and the evaluation of the trained policy, the scripted controller
     and a random policy."""
     from benchmark.training import policy_file
+    from benchmark.training.trainer import publish_curve
 
     run_dir, dest = Path(run_dir), Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    for name in ("policy.pt", "config.json", "progress.json"):
+    for name in ("policy.pt", "config.json"):
         shutil.copy2(run_dir / name, dest / name)
+    publish_curve(run_dir, dest)
     _, meta = policy_file.load(dest / "policy.pt")
     evaluations = {name: evaluate(str(dest / "policy.pt") if name == "trained" else name)
                    for name in ("trained", "scripted", "random")}

@@ -9,7 +9,8 @@
                            so that `resume` continues exactly (static scenes, kinematic fidelity; elsewhere the
                            episodes restart from new starts)
     RUN/policy.pt          the exported policy (benchmark.training.policy_file), rewritten at every checkpoint
-    RUN/progress.json      per iteration: env steps, wall-clock, mean reward and episode metrics
+    RUN/progress.json      per iteration: env steps, wall-clock, mean reward and episode metrics (a published
+                           agent's copy is gzipped, progress.json.gz: `read_curve` reads either)
 """
 
 from __future__ import annotations
@@ -237,6 +238,33 @@ def runner_class():
 def _read_records(run_dir: Path) -> list:
     path = run_dir / "progress.json"
     return json.loads(path.read_text()) if path.is_file() else []
+
+
+# A published agent's learning curve (results/policies/<row>/): the run's progress.json gzipped, a tenth of its size
+# (the plain files were half of the repository, which travels with every lent-GPU call: 64 MiB in all)
+PUBLISHED_CURVE = "progress.json.gz"
+
+
+def publish_curve(run_dir: Path, dest: Path) -> Path:
+    """Write RUN/progress.json to DEST/progress.json.gz (no timestamp in the header: the same curve, the same
+    bytes)."""
+    import gzip
+
+    out = Path(dest) / PUBLISHED_CURVE
+    out.write_bytes(gzip.compress((Path(run_dir) / "progress.json").read_bytes(), mtime=0))
+    return out
+
+
+def read_curve(folder: Path) -> list:
+    """The per-iteration records of a run directory (progress.json) or a published agent (progress.json.gz)."""
+    import gzip
+
+    folder = Path(folder)
+    if (folder / PUBLISHED_CURVE).is_file():
+        return json.loads(gzip.decompress((folder / PUBLISHED_CURVE).read_bytes()))
+    if (folder / "progress.json").is_file():
+        return json.loads((folder / "progress.json").read_text())
+    raise ValueError(f"{folder}: no learning curve (progress.json or {PUBLISHED_CURVE})")
 
 
 def _write_json(path: Path, data):
