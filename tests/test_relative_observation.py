@@ -43,10 +43,13 @@ def test_kernel_equals_the_reference_on_random_capsules(seed):
     ref = relative_reference(p0.astype(np.float32), p1.astype(np.float32), radius.astype(np.float32), robot,
                              m0.astype(np.float32), m1.astype(np.float32), mr.astype(np.float32))
     np.testing.assert_allclose(got[:, 2:], ref, rtol=0, atol=2e-6)
-    # "nearest" decides: the vectors point at different obstacles in different worlds, and to the obstacle axis'
-    # closest point (not the segment's midpoint or end)
-    norms = np.linalg.norm(ref.reshape(W, -1, 3), axis=2)
-    assert norms.min() > 0 and np.ptp(norms) > 0.5
+    # the case exercises the choice of the nearest obstacle: against each obstacle alone the vectors differ, and the
+    # kernel's are those of different obstacles for different capsules
+    alone = [relative_reference(p0, p1, radius, robot, m0[:, m:m + 1], m1[:, m:m + 1], mr[:, m:m + 1])
+             for m in range(M)]
+    chosen = np.stack([np.all(np.isclose(got[:, 2:].reshape(W, -1, 3), a.reshape(W, -1, 3), atol=1e-5), axis=2)
+                       for a in alone])  # (M, W, R): which obstacle's vector each entry is
+    assert chosen.any(axis=0).all() and all(chosen[m].any() for m in range(M))
 
 
 @pytest.fixture(scope="module")

@@ -473,7 +473,7 @@ class BackupPolicy:
         # the nearest rigid moving obstacle (benchmark.envs.relative), built here from the poses asked about
         self.scene = scene
         self.relative = None
-        if relative.BLOCK in [name for name, _ in self.meta.get("observation_layout", {}).get("blocks", [])]:
+        if relative.BLOCK in [name for name, _ in self.meta["observation_layout"]["blocks"]]:
             self.relative = relative.RelativeObservation(scene)
             blocks.append((relative.BLOCK, self.relative.size))
             if self.inference == "warp":

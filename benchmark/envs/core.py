@@ -103,8 +103,9 @@ class BatchedEnv:
             self.task_state = BasketballTask(scene, self.dt, config.judge_samples, seed=int(self.rng.integers(2**31)))
         # the backup task's vectors to the moving obstacles (EnvConfig.backup_observation "relative")
         self.relative = RelativeObservation(scene) if config.backup_observation == "relative" else None
-        self.observation_size = 3 * self.num_joints + 6 * self.num_targets + \
-            (0 if scene.moving is None else scene.moving.observation_size) + \
+        self._relative_column = 3 * self.num_joints + 6 * self.num_targets + \
+            (0 if scene.moving is None else scene.moving.observation_size)  # where that block starts
+        self.observation_size = self._relative_column + \
             (0 if self.relative is None else self.relative.size) + \
             (0 if self.task_state is None else self.task_state.observation_size)
         self.state = EnvState.allocate(self.num_worlds, self.num_joints, self.num_targets, self.num_arms,
@@ -357,8 +358,7 @@ class BatchedEnv:
                           s.target if self.num_targets else self._no_targets, s.nearest, moving],
                   outputs=[self._obs], device=self.device)
         if self.relative is not None:  # after the moving obstacles' own part
-            self.relative.write(s.q, scene.moving.rigid_capsules_now(1), self._obs,
-                                3 * self.num_joints + 6 * self.num_targets + scene.moving.observation_size)
+            self.relative.write(s.q, scene.moving.rigid_capsules_now(1), self._obs, self._relative_column)
         if self.task_state is not None:  # s_Ta after the robot's and the moving obstacles' parts
             self.task_state.observe(self._obs, self.observation_size - self.task_state.observation_size)
         return self._obs

@@ -431,8 +431,8 @@ def markdown_table_5_4(rows, where: str, gpu_reports=()) -> str:
     gpu = [(Path(p).name, json.loads(Path(p).read_text())) for p in gpu_reports]
     if gpu:
         lines += ["", "Per world on one GPU (the issue's goal: the learned backup under 0.1 % of real time per world "
-                      "at "
-                  ">= 4096 worlds): computation time over trajectory time divided by the worlds stepped at once, from "
+                      "at >= 4096 worlds): computation time over trajectory time divided by the worlds stepped at "
+                      "once, from "
                   "`python -m benchmark.perf.gpu_suite --parts risk [--worlds N]` (" +
                   "; ".join(f"`results/perf/{name}`: {report['machine']}" for name, report in gpu) + ").", "",
                   "| scene | worlds | A | B1 | B2a | B2b | mapping only | learned backup N = 20 |",
@@ -540,8 +540,7 @@ def markdown_table_5_3(rows: list[dict]) -> str:
              "initial adjustment rate of a random agent; QP: the QP safety layer (Pham et al.) with the end effector "
              "and the obstacles as spheres. Random agent: time until a collision from starts where the backup policy "
              "is safe for 3 s (the same starts for all), adjustment rate over those episodes; the third row is A "
-             "with q_Th "
-             "calibrated to the QP layer's measured adjustment rate (not in the thesis). Thesis / ours; "
+             "with q_Th calibrated to the QP layer's measured adjustment rate (not in the thesis). Thesis / ours; "
              "regenerate with `shieldbench thesis --table 5.3`.", "",
              "| method | random: adjustment rate | random: time until collision | trained: target points/s | "
              "trained: time until collision | settings |", "| --- | --- | --- | --- | --- | --- |"]
