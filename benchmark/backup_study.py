@@ -3,6 +3,11 @@ and human scenes, written to results/thesis/ by `shieldbench thesis --table 4.7|
 
 - Table 4.7 A (training settings): the share of backup-task episodes (20 steps from a random state in motion,
   section 4.6.1) without a collision, random agent vs the trained backup policy.
+- Collision checks: ours judge every decision step at JUDGE_SAMPLES points in time; the thesis' training checks the
+  pose the action leads to, at t + 1 (section 4.6.1, "the resulting robot position at t + 1 is used"), one check
+  per decision. Where an obstacle moves further in a step than it is wide (the ball: 0.6 m per step at 10 Hz, its
+  diameter 0.24 m) it can pass through a link between two checks unseen, so Table 4.7 has, for those scenes
+  (THESIS_CHECKS), rows judged as the thesis checks besides ours.
 - Table 4.7 B and Table 4.8 (evaluation settings): the time until a collision from starts where the backup policy
   is safe for a while (2 s for 4.7 B, 3 s for 4.8), for the backup policy alone (4.7 B) or a random task agent
   behind the learned-backup shield with horizon N (4.8); Table 4.9: the share of those collisions that involve no
@@ -45,6 +50,13 @@ THESIS_4_9 = {  # the share of collisions without a moving obstacle (%), thesis 
 
 POLICIES = Path("results/policies")
 
+JUDGE_SAMPLES = 6  # collision checks per decision step of our tables' judge (t = dt k / 6, k = 1..6)
+# Scenes whose Table 4.7 rows are also judged the thesis' way, one check per decision at t + 1 (section 4.6.1). The
+# ball's random agent matches the thesis' figures only so (results/diagnostics/ball_checks.txt: 48.8 % collision-free
+# episodes and 3.4 s until a collision, thesis 48 % and 3.3 s, against 31 % and 2.5 s under our 6 checks); the space
+# and human obstacles move little in a step (their random agents: 65 / 62 % and 50 / 50 % collision-free).
+THESIS_CHECKS = {"ball": 1}
+
 
 def backup_policy(scene: str, root: Path = POLICIES) -> Path:
     return root / f"{scene}-backup-s0" / "policy.pt"
@@ -61,6 +73,9 @@ EXPERIMENTS = (
     ("ball", "ball-backup-relative-continue-s0",
      "it also observes each link's vector to the ball (EnvConfig.backup_observation 'relative'), and half the "
      "collision-free episodes go on (backup_continue 0.5)"),
+    ("ball", "ball-backup-decision-checks-s0",
+     "trained with one collision check per decision, at t + 1 (judge_samples 1, the thesis' section 4.6.1; the "
+     "scene's backup: 3 checks)"),
 )
 
 
@@ -136,7 +151,8 @@ def _safe_starts(scene: str, task: str, worlds: int, seconds: float, seed: int, 
 
 def waiting_time(scene: str, agent: str, shield: str = "kinematic", shield_options: dict | None = None,
                  task: str = "reach", worlds: int = 64, seconds: float = 60.0, safe_for: float = 3.0, seed: int = 0,
-                 device: str = "cpu", backup: Path | None = None, judge_samples: int = 6, progress=None) -> Waiting:
+                 device: str = "cpu", backup: Path | None = None, judge_samples: int = JUDGE_SAMPLES,
+                 progress=None) -> Waiting:
     """The time until a collision of `agent` ("random" or "ppo:PATH") behind `shield` in `scene`, over one
     episode of up to `seconds` per world, from starts where the backup policy is safe for `safe_for` s."""
     from benchmark.envs import make_env
@@ -183,7 +199,7 @@ def waiting_time(scene: str, agent: str, shield: str = "kinematic", shield_optio
 
 
 def collision_free_share(scene: str, agent: str, episodes: int = 1000, seed: int = 0, device: str = "cpu",
-                         worlds: int = 500) -> float:
+                         worlds: int = 500, judge_samples: int = JUDGE_SAMPLES) -> float:
     """Table 4.7 A: the share of backup-task episodes (2 s from a random state in motion) without a collision, over
     each world's first ceil(episodes / worlds) episodes. (Counting the first `episodes` to end, as this did before
     2026-12-20, favours collisions: a collided episode ends early, so the world's next one ends, and is counted,
@@ -191,7 +207,7 @@ def collision_free_share(scene: str, agent: str, episodes: int = 1000, seed: int
     from benchmark.envs import make_env
 
     env = make_env(scene, task="backup", shield="kinematic", num_worlds=worlds, seed=seed, device=device,
-                   episode_seconds=2.0, judge_samples=6, **observed_as(agent))
+                   episode_seconds=2.0, judge_samples=judge_samples, **observed_as(agent))
     policy = _agent(agent, env, seed + 1)
     per_world = -(-int(episodes) // worlds)
     counted = np.zeros(worlds, int)
@@ -219,7 +235,7 @@ def hits_by_link(scene: str, agent: str, worlds: int = 250, steps: int = 60, see
     from benchmark.envs import make_env
 
     env = make_env(scene, task="backup", shield="kinematic", num_worlds=worlds, seed=seed, device="cpu",
-                   episode_seconds=2.0, judge_samples=6, **observed_as(agent))
+                   episode_seconds=2.0, judge_samples=JUDGE_SAMPLES, **observed_as(agent))
     policy = make_policy(agent, env, seed=seed + 1)
     names, pairs = env.scene.capsules.names, env.scene.pairs
     hits, other = collections.Counter(), collections.Counter()
@@ -244,23 +260,31 @@ def hits_by_link(scene: str, agent: str, worlds: int = 250, steps: int = 60, see
 
 def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int = 64, progress=None,
               scenes=SCENES) -> list[dict]:
-    """The rows of `scenes` (evaluated afresh) and those of the other scenes stored in OUT/table_4_7.json."""
+    """The rows of `scenes` (evaluated afresh) and those of the other scenes stored in OUT/table_4_7.json: per
+    scene and collision checks (ours, then the thesis' where THESIS_CHECKS names the scene) the scene's backup,
+    then its experiments."""
     rows = [r for r in _read(out, "table_4_7.json") if r["scene"] not in scenes]
     for scene in scenes:
-        trained = f"ppo:{backup_policy(scene)}"
-        row = {"scene": scene, "thesis": THESIS_4_7[scene]}
-        for name, agent in (("random", "random"), ("trained", trained)):
-            row[f"free_{name}"] = collision_free_share(scene, agent, device=device)
-            w = waiting_time(scene, agent, task="backup", worlds=worlds, seconds=seconds, safe_for=2.0,
-                             device=device, progress=progress)
-            row[f"wait_{name}"] = dataclasses.asdict(w) | {"text": w.text()}
-        rows.append(row)
-        for experiment, path in list(_backups(scene))[1:]:
-            w = waiting_time(scene, f"ppo:{path}", task="backup", worlds=worlds, seconds=seconds, safe_for=2.0,
-                             device=device, progress=progress, backup=path)  # safe starts: for this policy
-            rows.append(row | experiment | {"free_trained": collision_free_share(scene, f"ppo:{path}", device=device),
-                                            "wait_trained": dataclasses.asdict(w) | {"text": w.text()}})
-        _write(out, "table_4_7.json", rows)
+        for checks in (JUDGE_SAMPLES,) + ((THESIS_CHECKS[scene],) if scene in THESIS_CHECKS else ()):
+            judged = {"judge_samples": checks, "device": device}
+
+            def free(agent):
+                return collision_free_share(scene, agent, **judged)
+
+            def wait(agent, backup=None):
+                w = waiting_time(scene, agent, task="backup", worlds=worlds, seconds=seconds, safe_for=2.0,
+                                 progress=progress, backup=backup, **judged)  # safe starts: for this policy
+                return dataclasses.asdict(w) | {"text": w.text()}
+
+            trained = f"ppo:{backup_policy(scene)}"
+            row = {"scene": scene, "thesis": THESIS_4_7[scene], "judge_samples": checks,
+                   "free_random": free("random"), "wait_random": wait("random"),
+                   "free_trained": free(trained), "wait_trained": wait(trained)}
+            rows.append(row)
+            for experiment, path in list(_backups(scene))[1:]:
+                agent = f"ppo:{path}"
+                rows.append(row | experiment | {"free_trained": free(agent), "wait_trained": wait(agent, path)})
+            _write(out, "table_4_7.json", rows)
     return rows
 
 
@@ -301,7 +325,8 @@ def _read(out: Path, name: str) -> list[dict]:
 
 def _sorted(rows) -> list[dict]:
     """Rows in the tables' order: by scene, forecast, then the scene's backup before its experiments."""
-    return sorted(rows, key=lambda r: (SCENES.index(r["scene"]), r.get("forecast", ""), r.get("variant", "")))
+    return sorted(rows, key=lambda r: (SCENES.index(r["scene"]), r.get("forecast", ""),
+                                       -r.get("judge_samples", JUDGE_SAMPLES), r.get("variant", "")))
 
 
 def _write(out: Path, name: str, rows):
@@ -333,14 +358,19 @@ def markdown(table: str, rows: list[dict]) -> str:
                  "from starts where the backup policy is "
                  "safe for 2 s (a twin environment with the same seed and obstacle futures runs it first), one "
                  "episode per kept world, total observed time over collisions. Thesis / ours; regenerate with "
-                 "`shieldbench thesis --table 4.7`.", "",
+                 "`shieldbench thesis --table 4.7`. Collisions are checked 6 times per decision step; the rows "
+                 "\"checked at t + 1\" check once per decision, the pose the action leads to, as the thesis' "
+                 "training does (section 4.6.1): the ball moves 0.6 m in a step and can pass a link between two "
+                 "checks unseen.", "",
                  "| scene | A: random agent | A: trained agent | B: random agent | B: trained agent | B: worlds kept, "
                  "time observed |", "| --- | --- | --- | --- | --- | --- |"]
         for r in rows:
             t = r["thesis"]
             label = r["scene"]
+            if r.get("judge_samples", JUDGE_SAMPLES) != JUDGE_SAMPLES:
+                label += ", checked at t + 1"
             if "variant" in r:  # an experiment of ours: the thesis' figures are those of the scene's backup
-                label = f"{r['scene']}: `{r['policy']}`, {r['variant']} (not in the thesis)"
+                label = f"{label}: `{r['policy']}`, {r['variant']} (not in the thesis)"
             lines.append(f"| {label} | {t[0]} / {100 * r['free_random']:.0f} % | {t[1]} / "
                          f"{100 * r['free_trained']:.0f} % | {t[2]} s / {r['wait_random']['text']} | {t[3]} s / "
                          f"{r['wait_trained']['text']} | {r['wait_trained']['worlds']}, "

@@ -244,6 +244,12 @@ def test_the_backup_study_counts_collisions_over_the_observed_time():
                                                       "free_trained": 0.8}]).splitlines()
     assert lines[-2].startswith("| space | ") and "/ 90 %" in lines[-2]
     assert lines[-1].startswith("| space: `space-x`, trained otherwise (not in the thesis) |") and "/ 80 %" in lines[-1]
+    # rows judged as the thesis checks (once per decision) say so, after the scene's rows under our judge
+    thesis_checks = row | {"judge_samples": 1, "free_random": 0.6}
+    rows = backup_study._sorted([thesis_checks, row | {"variant": "x", "policy": "space-x"}, row])
+    assert [r.get("judge_samples", 6) for r in rows] == [6, 6, 1]
+    last = backup_study.markdown("4.7", rows).splitlines()[-1]
+    assert last.startswith("| space, checked at t + 1 |") and "/ 60 %" in last
 
 
 def test_the_collision_free_share_counts_each_worlds_first_episodes_not_the_first_to_end():
@@ -275,6 +281,19 @@ def test_the_collision_free_share_counts_each_worlds_first_episodes_not_the_firs
     assert share == pytest.approx(by_hand)
     biased = 1 - np.mean(first_to_end[:worlds * per_world])
     assert 0 < by_hand < 1 and biased < by_hand  # the case shows the bias the per-world count removes
+
+
+def test_one_check_per_decision_misses_what_the_dense_judge_sees_between_decisions():
+    """Table 4.7 at the thesis' check rate (once per decision, at t + 1): the same episodes (seed, starts, throws and
+    random actions alike) judged at 1 and at 6 checks per step; a world's first episode that is collision-free under
+    6 checks is so under 1 (its check is the 6th of the 6), and the ball, 0.6 m per step, passes links between
+    decisions: some collisions only the dense judge sees."""
+    from benchmark import backup_study
+
+    kw = {"episodes": 48, "worlds": 48, "seed": 2}
+    sparse = backup_study.collision_free_share("ball", "random", judge_samples=1, **kw)
+    dense = backup_study.collision_free_share("ball", "random", judge_samples=6, **kw)
+    assert sparse > dense > 0
 
 
 def test_the_backup_policy_file_is_part_of_a_result_identity(backup_file, tmp_path):
