@@ -270,7 +270,7 @@ class BrakingConfig(ShieldConfig):
     """The braking shield's options (section 4.5; defaults of the reference setup, Tables 4.2-4.5)."""
 
     safety_distance: float = 0.01  # m, for self, static and moving pairs
-    checks_per_step: int = 3  # distance samples per decision step of the rollout (100 Hz at dt 0.1 s's 30 Hz)
+    checks_per_step: int = 3  # distance samples per decision step of the rollout (30 Hz at dt 0.1 s; thesis: 100 Hz)
     torque_check: bool = False  # also check the inverse-dynamics torques of the setpoints
     torque_scale: float = 1.0  # torques must stay within torque_scale x tau_max (Table 4.5: 0.6)
     brake_acceleration_scale: float = 1.0  # braking limits a_brake = scale x a_max (<= 1)

@@ -6,7 +6,8 @@ backup policy's action is executed instead (the thesis' Fig. 4.2 with a learned 
 For all worlds at once: the rollout's N + 1 steps run for every world in one launch (the kinematic mapping,
 chapter 3, moves the setpoints; the backup policy's network is evaluated inside the same kernel, on the scene's
 device), and the distances of every checked pose of every step are computed in one launch after it. N = 0 checks
-only the candidate step. The check rate is `samples` per step (3 per 0.1 s: the thesis' 100 Hz).
+only the candidate step. The check rate is `samples` per step (3 per 0.1 s: 30 Hz, where the thesis
+checks at 100 Hz, section 4.5.3; the safety distance covers the gaps between checks).
 
 The backup policy and the forecasts come from the layer above, as data: `backup(q, qd, qdd, obstacles, capsules=None,
 sample=0) -> action` (W, J) (`benchmark.agents.backup.BackupPolicy`: a policy trained on the backup task, eq. 4.11;

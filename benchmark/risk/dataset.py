@@ -8,7 +8,7 @@ step, then N backup steps, distances of every checked pose in one launch) labels
 future (the deterministic forecast: their own random streams), and then the environment executes a_t. So the
 states are the backup task's starts and the states that random motion leads to from there (a world that collides
 starts afresh). A collision is any checked distance below zero (self, static or moving), `samples` checks per
-step (3 per 0.1 s: the thesis' 100 Hz).
+step (3 per 0.1 s: 30 Hz, where the thesis checks at 100 Hz, section 4.5.3).
 
 With `agent` (a trained task policy's file; ours, not the thesis'): the states are that agent's instead, in its
 own environment (its reaching task behind its own shield, as it is evaluated), and a_t is its action plus Gaussian
