@@ -260,12 +260,13 @@ def hits_by_link(scene: str, agent: str, worlds: int = 250, steps: int = 60, see
 
 def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int = 64, progress=None,
               scenes=SCENES) -> list[dict]:
-    """The rows of `scenes` (evaluated afresh) and those of the other scenes stored in OUT/table_4_7.json: per
-    scene and collision checks (ours, then the thesis' where THESIS_CHECKS names the scene) the scene's backup,
-    then its experiments."""
+    """The rows of `scenes` and those of the other scenes stored in OUT/table_4_7.json: per scene and collision
+    checks (ours, then the thesis' where THESIS_CHECKS names the scene) the scene's backup, then its experiments.
+    A stored row measured the same way (`_how`: settings and the backup's file) is kept, not measured again."""
+    stored = _stored(out, "table_4_7.json", scenes)
     rows = [r for r in _read(out, "table_4_7.json") if r["scene"] not in scenes]
     for scene in scenes:
-        for checks in (JUDGE_SAMPLES,) + ((THESIS_CHECKS[scene],) if scene in THESIS_CHECKS else ()):
+        for checks in _checks(scene):
             judged = {"judge_samples": checks, "device": device}
 
             def free(agent):
@@ -276,36 +277,83 @@ def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int
                                  progress=progress, backup=backup, **judged)  # safe starts: for this policy
                 return dataclasses.asdict(w) | {"text": w.text()}
 
-            trained = f"ppo:{backup_policy(scene)}"
-            row = {"scene": scene, "thesis": THESIS_4_7[scene], "judge_samples": checks,
-                   "free_random": free("random"), "wait_random": wait("random"),
-                   "free_trained": free(trained), "wait_trained": wait(trained)}
-            rows.append(row)
-            for experiment, path in list(_backups(scene))[1:]:
-                agent = f"ppo:{path}"
-                rows.append(row | experiment | {"free_trained": free(agent), "wait_trained": wait(agent, path)})
-            _write(out, "table_4_7.json", rows)
+            base = None
+            for experiment, path in _backups(scene):
+                # the random agent's columns: from starts safe for the scene's backup, so its file counts too
+                how = _how(backup_policy(scene), path, worlds=worlds, seconds=seconds, device=device)
+                row = stored.get(_key({"scene": scene, "judge_samples": checks} | experiment))
+                if row is None or row.get("how") != how:
+                    agent = f"ppo:{path}"
+                    base = base or {"scene": scene, "thesis": THESIS_4_7[scene], "judge_samples": checks,
+                                    "free_random": free("random"), "wait_random": wait("random")}
+                    row = base | experiment | {"free_trained": free(agent), "wait_trained": wait(agent, path),
+                                               "how": how}
+                base = base or {k: row[k] for k in ("scene", "thesis", "judge_samples", "free_random",
+                                                    "wait_random")}
+                rows.append(row)
+                _write(out, "table_4_7.json", rows + _unreached(stored, rows))
+    _write(out, "table_4_7.json", rows)  # done: rows of experiments no longer committed go
     return rows
 
 
-def table_4_8(out: Path, device: str = "cpu", seconds: float = 30.0, worlds: int = 32, horizons=HORIZONS,
+def table_4_8(out: Path, device: str = "cpu", seconds: float = 30.0, worlds: int = 64, horizons=HORIZONS,
               progress=None, scenes=SCENES) -> list[dict]:
-    """The rows of `scenes` (evaluated afresh) and those of the other scenes stored in OUT/table_4_8.json."""
+    """The rows of `scenes` and those of the other scenes stored in OUT/table_4_8.json: per scene, collision
+    checks of the judge (ours, then the thesis' where THESIS_CHECKS names the scene; the shield's own rollout
+    checks alike in both), backup policy and forecast. A stored row measured the same way (`_how`) is kept."""
+    stored = _stored(out, "table_4_8.json", scenes)
     rows = [r for r in _read(out, "table_4_8.json") if r["scene"] not in scenes]
     for scene in scenes:
-        for experiment, path in _backups(scene):
-            for forecast in ("deterministic",) if scene == "space" else ("stochastic", "deterministic"):
-                row = {"scene": scene, "forecast": forecast, "thesis": THESIS_4_8[(scene, forecast)],
-                       "thesis_4_9": THESIS_4_9[(scene, forecast)]} | experiment
-                for n in horizons:
-                    w = waiting_time(scene, "random", shield="learned_backup",
-                                     shield_options={"horizon": n, "forecast": forecast},
-                                     worlds=worlds, seconds=seconds, safe_for=3.0, device=device, progress=progress,
-                                     backup=path)
-                    row[f"N={n}"] = dataclasses.asdict(w) | {"text": w.text()}
-                rows.append(row)
-                _write(out, "table_4_8.json", rows)
+        for checks in _checks(scene):
+            for experiment, path in _backups(scene):
+                for forecast in ("deterministic",) if scene == "space" else ("stochastic", "deterministic"):
+                    how = _how(path, worlds=worlds, seconds=seconds, device=device, horizons=list(horizons))
+                    row = {"scene": scene, "forecast": forecast, "thesis": THESIS_4_8[(scene, forecast)],
+                           "thesis_4_9": THESIS_4_9[(scene, forecast)], "judge_samples": checks} | experiment
+                    old = stored.get(_key(row))
+                    if old is not None and old.get("how") == how:
+                        rows.append(old)
+                        continue
+                    for n in horizons:
+                        w = waiting_time(scene, "random", shield="learned_backup",
+                                         shield_options={"horizon": n, "forecast": forecast},
+                                         worlds=worlds, seconds=seconds, safe_for=3.0, device=device,
+                                         progress=progress, backup=path, judge_samples=checks)
+                        row[f"N={n}"] = dataclasses.asdict(w) | {"text": w.text()}
+                    rows.append(row | {"how": how})
+                    _write(out, "table_4_8.json", rows + _unreached(stored, rows))
+    _write(out, "table_4_8.json", rows)  # done: rows of experiments no longer committed go
     return rows
+
+
+def _how(*backups: Path, **settings) -> dict:
+    """How a row was measured: the evaluation's settings and the backup policies' files (SHA-1). A stored row with
+    the same `how` is kept by a rerun (an interrupted run, or one after a new experiment, loses no finished row)."""
+    from benchmark.agents.ppo import file_digest
+
+    return settings | {"backups_sha1": [file_digest(b) for b in backups]}
+
+
+def _key(row: dict) -> tuple:
+    return (row["scene"], row.get("forecast", ""), row.get("judge_samples", JUDGE_SAMPLES), row.get("policy", ""))
+
+
+def _stored(out: Path, name: str, scenes) -> dict:
+    """The stored rows of `scenes`, by `_key`."""
+    return {_key(r): r for r in _read(out, name) if r["scene"] in scenes}
+
+
+def _unreached(stored: dict, rows: list[dict]) -> list[dict]:
+    """The stored rows that this run has not reached yet: written back with every row, so that an interrupted run
+    leaves them in place."""
+    done = {_key(r) for r in rows}
+    return [r for k, r in stored.items() if k not in done]
+
+
+def _checks(scene: str) -> tuple:
+    """The judge's collision checks per decision step that `scene`'s rows are evaluated with: ours, then the
+    thesis' where THESIS_CHECKS names the scene."""
+    return (JUDGE_SAMPLES,) + ((THESIS_CHECKS[scene],) if scene in THESIS_CHECKS else ())
 
 
 def _backups(scene: str):
@@ -380,8 +428,9 @@ def markdown(table: str, rows: list[dict]) -> str:
              "A random task agent behind the learned-backup shield (`shields.learned_backup`, horizon N, the "
              "committed backup policy of each scene), from starts where the backup policy is safe for 3 s; time "
              "until a collision (total observed time over collisions, thesis / ours) and, in brackets, the share of "
-             "collisions that involve no moving obstacle (Table 4.9, thesis / ours). Regenerate with "
-             "`shieldbench thesis --table 4.8`.", "",
+             "collisions that involve no moving obstacle (Table 4.9, thesis / ours). Collisions are checked 6 times "
+             "per step; the rows \"checked at t + 1\" check once per decision, as the thesis (section 4.6.1; "
+             "Table 4.7's note). Regenerate with `shieldbench thesis --table 4.8`.", "",
              "| scene, forecast | " + " | ".join(f"N = {n}" for n in HORIZONS) + " |",
              "| --- | " + " | ".join("---" for _ in HORIZONS) + " |"]
     for r in rows:
@@ -394,6 +443,8 @@ def markdown(table: str, rows: list[dict]) -> str:
             share = f"{100 * w['without_moving'] / w['collisions']:.0f} %" if w["collisions"] else "-"
             cells.append(f"{r['thesis'][i]} s / {w['text']} ({r['thesis_4_9'][i]} / {share})")
         label = f"{r['scene']}, {r['forecast']}"
+        if r.get("judge_samples", JUDGE_SAMPLES) != JUDGE_SAMPLES:
+            label += ", checked at t + 1"
         if "variant" in r:  # an experiment of ours (EXPERIMENTS): the thesis' figures are those of the scene's backup
             label += f", backup `{r['policy']}` ({r['variant']}; not in the thesis)"
         lines.append(f"| {label} | " + " | ".join(cells) + " |")

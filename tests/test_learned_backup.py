@@ -236,6 +236,11 @@ def test_the_backup_study_counts_collisions_over_the_observed_time():
                                           "thesis_4_9": backup_study.THESIS_4_9[("space", "deterministic")],
                                           "N=0": dict(vars(w), text=w.text())}])
     assert "space, deterministic" in text and f"{w.time_to_collision:.1f} s" in text
+    key = ("space", "deterministic")
+    row_4_8 = {"scene": "space", "forecast": "deterministic", "thesis": backup_study.THESIS_4_8[key],
+               "thesis_4_9": backup_study.THESIS_4_9[key], "N=0": dict(vars(w), text=w.text())}
+    last = backup_study.markdown("4.8", [row_4_8, row_4_8 | {"judge_samples": 1}]).splitlines()[-1]
+    assert last.startswith("| space, deterministic, checked at t + 1 |")
     # Table 4.7: an experiment's row (a backup trained otherwise) follows its scene's row and says what it is
     wait = dict(vars(b), text=b.text())
     row = {"scene": "space", "thesis": backup_study.THESIS_4_7["space"], "free_random": 0.5, "free_trained": 0.9,
@@ -355,3 +360,53 @@ def test_the_tables_keep_the_scene_order_when_one_scene_is_evaluated_afresh(tmp_
     (tmp_path / "table_4_7.json").write_text(json.dumps(stored))
     rows = backup_study.evaluate("4.7", tmp_path, scenes=())  # nothing evaluated: the stored rows only
     assert rows == [{"scene": "space"}, {"scene": "ball"}, {"scene": "ball", "variant": "x"}, {"scene": "human"}]
+
+
+def test_tables_4_7_and_4_8_keep_rows_measured_the_same_way(tmp_path, monkeypatch):
+    """A rerun of Tables 4.7 / 4.8 measures only what changed: rows measured with the same settings and backup
+    files are kept, an interrupted run loses no finished row, a changed backup file is measured again; the ball
+    gets rows at both check rates (ours and the thesis')."""
+    import json
+
+    from benchmark import backup_study
+
+    files = {name: tmp_path / f"{name}.pt" for name in ("ball-backup-s0", "ball-x")}
+    for f in files.values():
+        f.write_bytes(f.name.encode())
+    monkeypatch.setattr(backup_study, "_backups", lambda scene: iter(
+        [({}, files["ball-backup-s0"]), ({"variant": "x", "policy": "ball-x"}, files["ball-x"])]))
+    monkeypatch.setattr(backup_study, "backup_policy", lambda scene: files["ball-backup-s0"])
+    calls = []
+    fail_after = [None]
+
+    def waiting_time(scene, agent, **kw):
+        if fail_after[0] is not None and len(calls) >= fail_after[0]:
+            raise KeyboardInterrupt
+        calls.append((agent, kw.get("backup"), kw["judge_samples"]))
+        return backup_study.Waiting(worlds=1, collisions=1, seconds=float(len(calls)), without_moving=0)
+
+    monkeypatch.setattr(backup_study, "waiting_time", waiting_time)
+    monkeypatch.setattr(backup_study, "collision_free_share", lambda scene, agent, **kw: 0.5)
+    first = backup_study.table_4_8(tmp_path, scenes=("ball",), horizons=(0, 1))
+    # 2 checks x 2 backups x 2 forecasts, 2 horizons each
+    assert len(first) == 8 and len(calls) == 16
+    assert sorted({r["judge_samples"] for r in first}) == [1, 6]
+    calls.clear()
+    again = backup_study.table_4_8(tmp_path, scenes=("ball",), horizons=(0, 1))
+    assert json.dumps(again) == json.dumps(first) and calls == []  # (tuples come back as lists)
+    files["ball-x"].write_bytes(b"retrained")  # only the experiment's rows again
+    backup_study.table_4_8(tmp_path, scenes=("ball",), horizons=(0, 1))
+    assert len(calls) == 8 and {c[1] for c in calls} == {files["ball-x"]}
+    # Table 4.7, interrupted after its first row: the rerun measures the rest only
+    calls.clear()
+    fail_after[0] = 2  # the random and the trained waits of the first row, then the experiment's fails
+    with pytest.raises(KeyboardInterrupt):
+        backup_study.table_4_7(tmp_path, scenes=("ball",))
+    kept = json.loads((tmp_path / "table_4_7.json").read_text())
+    assert len(kept) == 1 and kept[0]["judge_samples"] == 6
+    fail_after[0] = None
+    calls.clear()
+    rows = backup_study.table_4_7(tmp_path, scenes=("ball",))
+    assert [(r["judge_samples"], r.get("policy", "")) for r in backup_study._sorted(rows)] == \
+        [(6, ""), (6, "ball-x"), (1, ""), (1, "ball-x")]
+    assert len(calls) == 1 + 3  # ball-x at 6 checks (the random waits are stored), then all 3 waits at 1 check

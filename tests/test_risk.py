@@ -296,6 +296,55 @@ def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(
     assert len(calls) == len(keys) + 1
 
 
+def test_table_5_1_times_the_ball_rows_also_as_the_thesis_checks(tmp_path, monkeypatch):
+    """A ball row's trained agent is timed twice: under our judge and with one collision check per decision
+    (backup_study.THESIS_CHECKS); other scenes once. A rerun measures only a missing thesis-check time."""
+    import json
+    import dataclasses
+
+    from benchmark import backup_study
+    from benchmark.risk import study
+
+    keys = [(s, r, v) for (s, r) in study.THESIS_5_1 for v in study.TABLE_5_1_VARIANTS]
+    (tmp_path / "risk_thresholds.json").write_text(json.dumps(
+        {f"{s}/{v}/{r:g}": {"threshold": 0.5, "rate": r / 100} for s, r, v in keys}))
+    policies = tmp_path / "policies"
+    monkeypatch.setattr(study, "POLICIES", policies)
+    monkeypatch.setattr(study, "STACKS", ())
+    for scene in ("space", "ball"):
+        _, rate, variant = next(k for k in keys if k[0] == scene)
+        agent = policies / study.agent_name(scene, variant, rate) / "policy.pt"
+        agent.parent.mkdir(parents=True)
+        agent.write_bytes(scene.encode())
+    waited = []
+
+    @dataclasses.dataclass
+    class Wait:
+        samples: int
+
+        def text(self):
+            return f"{self.samples} checks"
+
+    def waiting_time(scene, agent, **kw):
+        waited.append((scene, kw.get("judge_samples", backup_study.JUDGE_SAMPLES)))
+        return Wait(waited[-1][1])
+
+    monkeypatch.setattr(study, "evaluate_agent", lambda *a, **k: {"targets_per_second": 0.1, "adjustment_rate": 0.1})
+    monkeypatch.setattr(backup_study, "waiting_time", waiting_time)
+    rows = study.table_5_1(tmp_path)
+    assert waited == [("space", 6), ("ball", 6), ("ball", 1)]
+    ball = next(r for r in rows if "trained" in r and r["scene"] == "ball")
+    assert ball["trained"]["wait_thesis_checks"]["text"] == "1 checks"
+    assert "6 checks (at t + 1: 1 checks)" in study.markdown_table_5_1(rows)
+    waited.clear()
+    stored = json.loads((tmp_path / "table_5_1.json").read_text())
+    for r in stored:
+        r.get("trained", {}).pop("wait_thesis_checks", None)
+    (tmp_path / "table_5_1.json").write_text(json.dumps(stored))
+    study.table_5_1(tmp_path)  # a table from before: only the missing time is measured
+    assert waited == [("ball", 1)]
+
+
 def test_table_5_1_gives_an_experiment_stack_rows_of_its_own_once_its_files_are_committed(tmp_path, monkeypatch):
     """A stack of our own (another backup policy, networks trained on its rollouts) has no Table 5.1 row until its
     backup and both networks are committed; then it gets its own q_Th per variant and rate (calibrated with its

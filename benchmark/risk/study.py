@@ -324,7 +324,7 @@ def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int =
     agent, the same policy file by SHA-1), so an interrupted run or a newly published agent costs only the rows
     that changed."""
     from benchmark.agents.ppo import file_digest
-    from benchmark.backup_study import waiting_time
+    from benchmark.backup_study import THESIS_CHECKS, waiting_time
 
     cal = thresholds(out, device)
     path = Path(out) / "table_5_1.json"
@@ -364,6 +364,13 @@ def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int =
                                  task="reach", worlds=min(worlds, 64), seconds=seconds, safe_for=3.0,
                                  device=device, backup=st.policy_file())
                 row["trained"]["wait"] = dataclasses.asdict(w) | {"text": w.text()}
+            checks = THESIS_CHECKS.get(scene)
+            if checks and "wait_thesis_checks" not in row["trained"]:  # as the thesis judges (backup_study)
+                w = waiting_time(scene, f"ppo:{policy}", shield="risk",
+                                 shield_options={"variant": variant, "threshold": c["threshold"]} | options,
+                                 task="reach", worlds=min(worlds, 64), seconds=seconds, safe_for=3.0,
+                                 device=device, backup=st.policy_file(), judge_samples=checks)
+                row["trained"]["wait_thesis_checks"] = dataclasses.asdict(w) | {"text": w.text()}
         rows.append(row)
         rest = [before[(k.key, r, v)] for k, r, v in keys[i + 1:] if (k.key, r, v) in before]
         path.write_text(json.dumps(rows + rest, indent=1) + "\n")
@@ -379,7 +386,9 @@ def markdown_table_5_1(rows: list[dict]) -> str:
              "adjustment rate is the thesis' (`benchmark.risk.study.calibrate`; `results/thesis/"
              "risk_thresholds.json`). Random agent: 900 episodes of 8 s. Trained agent: the committed "
              "`results/policies/<scene>-single-risk-<variant>-<rate>pct-s0/`, 900 episodes; time until collision "
-             "from starts where the backup is safe for 3 s. A row \"<scene>, stack <label> (on <backup>)\" is "
+             "from starts where the backup is safe for 3 s, collisions checked 6 times per step (in brackets for "
+             "the ball: once per decision, at t + 1, as the thesis checks; `benchmark.backup_study.THESIS_CHECKS`). "
+             "A row \"<scene>, stack <label> (on <backup>)\" is "
              "ours, not the thesis': the risk shield on another backup policy and networks trained on its rollouts "
              "(`benchmark.risk.study.STACKS`, which says what each stack's networks learned from), its agents "
              "`...-<rate>pct-<label>-s0`. Thesis / ours; regenerate "
@@ -394,6 +403,8 @@ def markdown_table_5_1(rows: list[dict]) -> str:
         ours_t = f"{tr['targets_per_second']:.2f}" if tr else "-"
         ours_a = f"{100 * tr['adjustment_rate']:.1f} %" if tr else "-"
         ours_w = tr["wait"]["text"] if tr else "-"
+        if tr and "wait_thesis_checks" in tr:
+            ours_w += f" (at t + 1: {tr['wait_thesis_checks']['text']})"
         scene = r["scene"] if "stack" not in r else \
             f"{r['scene']}, stack {r['stack'].split('+', 1)[1]} (on {r['backup_policy'].split('/')[-2]})"
         lines.append(f"| {scene}, {r['rate']:g} % | {r['variant']} | {r['threshold']:.4f} "
