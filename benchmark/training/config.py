@@ -37,7 +37,7 @@ class TrainConfig:
     # are clipped to [-1, 1] by the environment) or "squashed" (rsl-rl's SquashedGaussianDistribution: tanh of a
     # Gaussian with a state-dependent std, always inside (-1, 1)). Behind a clip, a mean that has drifted past +-1
     # gets no gradient from the outcome any more (every sample is the same corner): the committed backups output a
-    # corner in 75-97 % of their action components (README, Table 4.7)
+    # corner in 75-97 % of their action components (scripts/action_saturation.py, results/diagnostics/)
     distribution: str = "gaussian"
     learning_epochs: int = 5
     mini_batches: int = 4
