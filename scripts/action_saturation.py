@@ -1,7 +1,7 @@
 """How often a trained policy's deterministic action sits at a corner of [-1, 1]: the share of action components with
 |a| > 0.99 over backup-task episodes (2 s from random states in motion, each policy in its own scene and
-observation). A policy whose Gaussian mean has drifted past +-1 outputs the same clipped corner for every sample
-PPO draws, so the outcome no longer tells it which way to move (TrainConfig.distribution).
+observation). A policy whose Gaussian mean has drifted past +-1 outputs the same clipped corner for most samples
+PPO draws, so the outcome tells it little about which way to move.
 
     python scripts/action_saturation.py --out results/diagnostics/action_saturation.txt \\
         results/policies/{space,ball,human}-backup-s0 results/policies/human-backup-continue-s0

@@ -160,47 +160,6 @@ def test_other_networks_warp_equals_the_reference_and_torch(tmp_path, meta, kind
         assert net.layers[0].params == pytest.approx((0.7, 1.0, 1.0)) and net.layers[-1].activation == "sigmoid"
 
 
-def _squashed_actor(rng, action_range=(-1.0, 1.0)):
-    """rsl-rl's actor with a squashed Gaussian (TrainConfig.distribution "squashed"): its last layer's outputs are
-    the (mean, std) heads, the deterministic action tanh of the mean (then the action range's scale and offset)."""
-    from rsl_rl.models import MLPModel
-    from tensordict import TensorDict
-
-    td = TensorDict({"policy": torch.zeros(2, 29)}, batch_size=[2])
-    actor = MLPModel(td, {"actor": ["policy"]}, "actor", 7, hidden_dims=[48, 32], activation="elu",
-                     obs_normalization=True, distribution_cfg={"class_name": "SquashedGaussianDistribution",
-                                                               "init_std": 0.8, "action_range": action_range})
-    actor.obs_normalizer = _normaliser(rng)
-    linears = [m for m in actor.mlp.modules() if isinstance(m, torch.nn.Linear)]
-    with torch.no_grad():  # the output layer scaled up: means of both signs and sizes, some beyond the tanh's knee
-        linears[-1].weight.mul_(4.0)
-        linears[-1].bias.normal_(0.0, 0.5)
-    return actor
-
-
-def test_a_squashed_gaussian_actor_warp_equals_the_reference_and_torch(tmp_path, meta):
-    """The squashed Gaussian's output (TrainConfig.distribution "squashed"): the extracted network is the last
-    layer's mean rows with a tanh, and both Warp layouts equal torch and the reference on fresh random inputs."""
-    header = {k: v for k, v in meta.items() if k not in ("format", "format_version")}
-    actor = _squashed_actor(np.random.default_rng(7))
-    path = policy_file.export(actor, tmp_path / "squashed.pt", json.loads(json.dumps(header)))
-    net = extract(policy_file.load(path)[0])
-    assert [la.activation for la in net.layers] == ["elu", "elu", "tanh"] and net.out_size == 7
-    last = actor.mlp[-2] if isinstance(actor.mlp[-1], torch.nn.Unflatten) else actor.mlp[-1]
-    assert last.weight.shape[0] == 14  # the mean and the std heads
-    np.testing.assert_array_equal(net.layers[-1].weight, last.weight.detach().numpy()[:7])
-    _check(path, worlds=(1, 5), seed=4)
-
-
-def test_a_squashed_actor_of_another_action_range_is_a_value_error(tmp_path, meta):
-    header = {k: v for k, v in meta.items() if k not in ("format", "format_version")}
-    actor = _squashed_actor(np.random.default_rng(8), action_range=(-0.5, 1.0))
-    path = policy_file.export(actor, tmp_path / "range.pt", json.loads(json.dumps(header)))
-    scene = scenes.make("space", num_worlds=2, device="cpu", fidelity="kinematic")
-    with pytest.raises(ValueError, match=r"an action range other than \[-1, 1\]"):
-        BackupPolicy(path, scene, inference="warp")
-
-
 @pytest.mark.parametrize("kind", ["layer_norm", "residual", "softplus", "mul_normaliser"])
 def test_a_network_the_extractor_does_not_understand_is_a_value_error(tmp_path, meta, kind):
     rng = np.random.default_rng(0)

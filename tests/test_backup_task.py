@@ -35,6 +35,28 @@ def test_reward_is_eq_4_11_at_the_step_end(scene):
     assert all(e.reward_terms["bonus"] in (-15.0, 15.0) for e in ended)
 
 
+def test_an_action_that_is_not_a_number_brakes_and_is_rewarded_as_a_corner():
+    """A NaN action component (a diverged policy's) brakes its joint (the mapping's fail-safe) and earns eq. 4.11's
+    action term of a corner, |a| = 1: the reward stays a number, which PPO needs, and is never better for it."""
+    import warp as wp
+
+    nan, corner = (_backup("ball", worlds=4) for _ in range(2))  # twins: same seed, same starts and throws
+    a_nan = np.zeros((4, nan.num_actions), np.float32)
+    a_corner = a_nan.copy()
+    a_nan[1, 2], a_corner[1, 2] = np.nan, 1.0
+    _, reward, term, trunc, info = nan.step(wp.array(a_nan))
+    corner.step(wp.array(a_corner))
+    d = info["distances"].distance.numpy()[:, -1, :]
+    expected = 0.4 * (1 - np.mean(a_corner.astype(np.float64) ** 2, axis=1))  # the NaN counted as |a| = 1
+    for c, (d_one, weight) in enumerate(((0.05, 1.0), (0.1, 1.0), (0.6, 3.0))):
+        expected += weight * np.clip(d[:, c] / d_one, 0, 1) ** 2
+    expected += np.where(term.numpy() == 1, -15.0, np.where(trunc.numpy() == 1, 15.0, 0.0))
+    np.testing.assert_allclose(reward.numpy(), expected, rtol=1e-5, atol=1e-5)
+    # the NaN joint brakes: another acceleration than the corner's, the state stays finite
+    assert np.all(np.isfinite(nan.state.q.numpy()))
+    assert nan.state.qdd.numpy()[1, 2] != corner.state.qdd.numpy()[1, 2]
+
+
 def test_starts_move_within_what_the_mapping_can_brake():
     env = _backup("ball", worlds=64)
     q, qd, qdd = env.q.numpy(), env.qd.numpy(), env.qdd.numpy()

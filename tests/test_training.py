@@ -162,28 +162,6 @@ def test_torque_limit_scale_scales_the_judge_and_keeps_old_hashes():
             base.replace(torque_limit_scale=bad)
 
 
-def test_a_squashed_gaussian_actor_trains_exports_and_stays_inside_the_action_range(tmp_path):
-    """TrainConfig.distribution "squashed" (rsl-rl's SquashedGaussianDistribution): a config from before the field
-    reads back as the Gaussian; the run's exported actor is tanh of the mean, its actions inside [-1, 1] however far
-    the mean has gone (float32's tanh rounds to 1 beyond 9); an unknown distribution is a clear error."""
-    with pytest.raises(ValueError, match="distribution must be one of gaussian, squashed"):
-        _reach(distribution="beta")
-    old = _reach().to_dict()
-    old.pop("distribution")
-    assert TrainConfig.from_dict(old).distribution == "gaussian"
-    cfg = _reach(iterations=1, distribution="squashed")
-    assert cfg.ppo()["actor"]["distribution_cfg"]["class_name"] == "SquashedGaussianDistribution"
-    assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))).distribution == "squashed"
-    module, meta = policy_file.load(train(cfg, tmp_path / "run").policy)
-    assert meta["train"]["distribution"] == "squashed"
-    obs = 50.0 * torch.randn(64, make_env(cfg.env).observation_size)  # far outside the training's observations
-    with torch.inference_mode():
-        action = module(obs)
-        raw = module.mlp(module.obs_normalizer(obs))[..., 0, :]
-    torch.testing.assert_close(action, torch.tanh(raw))
-    assert action.abs().max() <= 1 and (raw.abs() > 1).any()  # means beyond the clip's range, actions not
-
-
 def test_table_3_1_publishes_by_frequency_and_the_mapping_never_violates(tmp_path):
     """A velocity agent is published under its decision frequency; Table 3.1's evaluation of an agent behind the
     mapping finds no limit exceeded in continuous time, one behind the static mapping with penalties does."""

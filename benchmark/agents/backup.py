@@ -103,11 +103,8 @@ def extract(module, where: str = "policy") -> Network:
     `deterministic_output`), read from its inlined graph op by op, so that exactly what it computes is kept:
     elementwise `sub`, `div` (and `clamp`) before the first `linear` (the normaliser), then `linear` layers, each
     optionally followed by one activation (elu, selu, relu, tanh, sigmoid), the output being the last of them.
-    A squashed Gaussian's output (rsl-rl's SquashedGaussianDistribution: the last layer's outputs unflattened into
-    (mean, std) heads, the mean head selected, tanh, then a scale of 1 and an offset of 0, the range [-1, 1]) is
-    the last layer cut to the mean head's rows with a tanh activation. Constant subexpressions (std + eps) are
-    folded with torch, in the module's precision. Anything else (another operation, a branch, a second input, an
-    action range other than [-1, 1]) is a ValueError."""
+    Constant subexpressions (std + eps) are folded with torch, in the module's precision. Anything else (another
+    operation, a branch, a second input) is a ValueError."""
 
     def fail(msg):
         raise ValueError(f"{where}: the Warp inference does not understand this network: {msg} (inference='torch' "
@@ -121,7 +118,6 @@ def extract(module, where: str = "policy") -> Network:
     current = inputs[1].unique()  # the activation flowing through the network
     activations = {current}
     pre, layers = [], []  # elementwise ops before the first linear; [weight, bias, activation, params]
-    heads = None  # the last layer's outputs unflattened into (heads, size); "selected" once one head is taken
 
     def const(v, kind):
         u = v.unique()
@@ -160,9 +156,6 @@ def extract(module, where: str = "policy") -> Network:
             continue
         if len(outs) != 1:
             fail(f"operation {kind} with {len(outs)} outputs")
-        if kind == "prim::ListConstruct":  # a list of constants (unflatten's sizes)
-            values[outs[0].unique()] = ("const", [const(a, kind) for a in args])
-            continue
         if any(a.unique() in activations and a.unique() != current for a in args):
             fail(f"operation {kind} uses an earlier result again (a branch or a residual connection)")
         uses = [a.unique() == current for a in args]
@@ -173,12 +166,6 @@ def extract(module, where: str = "policy") -> Network:
             if len(args) == 3:
                 unit(args[2], kind)
             values[outs[0].unique()] = ("const", getattr(torch, kind[6:])(a, b))
-            continue
-        state = _output_head(kind, args, uses, layers, heads, const, tensor, fail) if layers and sum(uses) == 1 \
-            else None
-        if state is not None:  # a step of a squashed Gaussian's output
-            heads, current = state, outs[0].unique()
-            activations.add(current)
             continue
         if uses.index(True) != 0 or sum(uses) != 1:
             fail(f"operation {kind} whose first input is not the running activation")
@@ -231,8 +218,6 @@ def extract(module, where: str = "policy") -> Network:
     result = list(graph.outputs())
     if len(result) != 1 or result[0].unique() != current:
         fail("its output is not the last layer's")
-    if heads is not None and heads != "selected":
-        fail("the last layer's outputs are unflattened into heads, but none is selected")
     if not layers:
         fail("no linear layer")
     names = [p[0] for p in pre]
@@ -252,42 +237,6 @@ def extract(module, where: str = "policy") -> Network:
     return Network(parts["sub"], parts["div"], tuple(parts["clip"]),
                    tuple(Layer(w.numpy().astype(np.float32), b.numpy().astype(np.float32), a, tuple(p))
                          for w, b, a, p in layers))
-
-
-def _output_head(kind, args, uses, layers, heads, const, tensor, fail):
-    """After the last linear layer, a squashed Gaussian's deterministic output (see `extract`): `unflatten` of its
-    outputs into (heads, size), `select` of one head (its rows of the layer are kept), a full `slice`, and, after
-    its tanh, the action range's scale (x 1) and offset (+ 0). Returns the new `heads` state, or None where `kind`
-    is none of these (the caller goes on with the layers' grammar)."""
-    weight, bias, activation = layers[-1][:3]
-    if kind == "aten::unflatten" and uses[0] and heads is None:
-        dim, sizes = const(args[1], kind), list(const(args[2], kind))
-        if activation != "identity" or dim != -1 or len(sizes) != 2 or sizes[0] * sizes[1] != weight.shape[0]:
-            fail(f"unflatten of the output (dim {dim}, sizes {sizes}) into anything but heads of the last layer")
-        return tuple(sizes)
-    if kind == "aten::select" and uses[0] and isinstance(heads, tuple):
-        dim, index = const(args[1], kind), const(args[2], kind)
-        if dim != -2 or not 0 <= index < heads[0]:
-            fail(f"select (dim {dim}, index {index}) of anything but one of the {heads[0]} output heads")
-        rows = slice(index * heads[1], (index + 1) * heads[1])
-        layers[-1][:2] = [weight[rows], bias[rows]]
-        return "selected"
-    if kind == "aten::slice" and uses[0] and heads == "selected":
-        dim, start, end, step = (const(a, kind) for a in args[1:5])
-        if dim != -1 or start not in (None, 0) or (end is not None and end < weight.shape[0]) or step != 1:
-            fail(f"slice ({dim}, {start}, {end}, {step}) of the selected head: only the whole of it is understood")
-        return heads
-    if kind in ("aten::mul", "aten::add") and heads == "selected" and activation == "tanh":
-        if kind == "aten::add" and (len(args) != 3 or const(args[2], kind) != 1):
-            fail("add with an alpha")
-        if uses.index(True) > 1:
-            fail(f"{kind} whose alpha is the running activation")
-        other = tensor(args[1 - uses.index(True)], kind)
-        identity = 1.0 if kind == "aten::mul" else 0.0
-        if not bool(torch.all(other == identity)):
-            fail(f"an action range other than [-1, 1] ({kind[6:]} by {other.tolist()})")
-        return heads
-    return None
 
 
 def _activate_np(x, activation, params):

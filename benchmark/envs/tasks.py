@@ -155,7 +155,10 @@ def backup_reward_kernel(action: wp.array2d(dtype=wp.float32), dist: wp.array3d(
     n = action.shape[1]
     quiet = float(0.0)
     for j in range(n):
-        quiet += action[w, j] * action[w, j]
+        m = action[w, j]
+        if wp.isnan(m):
+            m = 1.0  # fail closed: a component that is not a number (the mapping brakes that joint) counts as a corner
+        quiet += m * m
     r_action = BACKUP_ACTION_WEIGHT * (1.0 - quiet / float(n))
     last = dist.shape[1] - 1
     terms = wp.vec3(0.0, 0.0, 0.0)

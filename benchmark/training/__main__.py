@@ -37,9 +37,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "rigid moving obstacle (benchmark.envs.relative)")
     p.add_argument("--hidden", default=None, metavar="W1,W2,...",
                    help="the actor's and critic's hidden layer widths (default TrainConfig's, 128,128)")
-    p.add_argument("--distribution", default="gaussian", choices=("gaussian", "squashed"),
-                   help="the actor's action distribution (TrainConfig.distribution): a Gaussian clipped to [-1, 1], "
-                        "or tanh of a Gaussian (rsl-rl's SquashedGaussianDistribution)")
     p.add_argument("--iterations", type=int, default=2000)
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget of this call")
     p.add_argument("--kernel-cache", type=Path, default=None)
@@ -82,8 +79,7 @@ def main(argv=None):
                                     episode_seconds=args.episode_seconds, backup_continue=args.backup_continue,
                                     backup_observation=args.backup_observation,
                                     bookkeeping=training_bookkeeping(args.scene, args.bookkeeping, args.task)),
-                      iterations=args.iterations, distribution=args.distribution,
-                      **({} if args.hidden is None else {"hidden": hidden(args.hidden)}))
+                      iterations=args.iterations, **({} if args.hidden is None else {"hidden": hidden(args.hidden)}))
 
     def progress(done, total, r):
         unit = "baskets/s" if args.task == "basketball" else "targets/s"  # a basket is the hoop task's target

@@ -21,9 +21,6 @@ def training_bookkeeping(scene: str, choice: str = "auto", task: str = "reach") 
     return "host" if scene_spec(scene).moving or task in ("backup", "basketball") else "device"
 
 
-DISTRIBUTIONS = {"gaussian": "GaussianDistribution", "squashed": "SquashedGaussianDistribution"}  # rsl-rl's classes
-
-
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     env: EnvConfig
@@ -33,12 +30,6 @@ class TrainConfig:
     learning_rate: float = 1e-3  # initial; the adaptive schedule keeps the KL near desired_kl
     entropy_coef: float = 0.005
     init_std: float = 0.8  # initial action noise (actions are clipped to [-1, 1])
-    # the actor's action distribution: "gaussian" (a state-independent std; samples and the deterministic action
-    # are clipped to [-1, 1] by the environment) or "squashed" (rsl-rl's SquashedGaussianDistribution: tanh of a
-    # Gaussian with a state-dependent std, always inside (-1, 1)). Behind a clip, a mean that has drifted past +-1
-    # gets no gradient from the outcome any more (every sample is the same corner): the committed backups output a
-    # corner in 75-97 % of their action components (scripts/action_saturation.py, results/diagnostics/)
-    distribution: str = "gaussian"
     learning_epochs: int = 5
     mini_batches: int = 4
     gamma: float = 0.99
@@ -59,8 +50,6 @@ class TrainConfig:
             raise ValueError(f"entropy_coef must be a number >= 0, got {self.entropy_coef!r}")
         if not (0 < self.gamma <= 1):
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
-        if self.distribution not in DISTRIBUTIONS:
-            raise ValueError(f"distribution must be one of {', '.join(DISTRIBUTIONS)}, got {self.distribution!r}")
         if not self.hidden or not all(isinstance(h, int) and h >= 1 for h in self.hidden):
             raise ValueError(f"hidden must be positive layer widths, got {self.hidden!r}")
 
@@ -80,7 +69,7 @@ class TrainConfig:
                           "gamma": self.gamma, "lam": 0.95, "entropy_coef": self.entropy_coef,
                           "desired_kl": self.desired_kl, "schedule": "adaptive"},
             "actor": {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu", "obs_normalization": True,
-                      "distribution_cfg": {"class_name": DISTRIBUTIONS[self.distribution], "init_std": self.init_std}},
+                      "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std}},
             "critic": {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu",
                        "obs_normalization": True},
         }
