@@ -258,6 +258,9 @@ def hits_by_link(scene: str, agent: str, worlds: int = 250, steps: int = 60, see
             "other_collisions": dict(other)}
 
 
+RANDOM_COLUMNS = ("scene", "thesis", "judge_samples", "free_random", "wait_random")  # Table 4.7's, per scene
+
+
 def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int = 64, progress=None,
               scenes=SCENES) -> list[dict]:
     """The rows of `scenes` and those of the other scenes stored in OUT/table_4_7.json: per scene and collision
@@ -277,19 +280,18 @@ def table_4_7(out: Path, device: str = "cpu", seconds: float = 60.0, worlds: int
                                  progress=progress, backup=backup, **judged)  # safe starts: for this policy
                 return dataclasses.asdict(w) | {"text": w.text()}
 
-            base = None
+            base = None  # the random agent's columns, shared by the scene's rows: measured once, where needed
             for experiment, path in _backups(scene):
                 # the random agent's columns: from starts safe for the scene's backup, so its file counts too
                 how = _how(backup_policy(scene), path, worlds=worlds, seconds=seconds, device=device)
                 row = stored.get(_key({"scene": scene, "judge_samples": checks} | experiment))
-                if row is None or row.get("how") != how:
-                    agent = f"ppo:{path}"
+                if row is not None and row.get("how") == how:
+                    base = base or {k: row[k] for k in RANDOM_COLUMNS}
+                else:
                     base = base or {"scene": scene, "thesis": THESIS_4_7[scene], "judge_samples": checks,
                                     "free_random": free("random"), "wait_random": wait("random")}
-                    row = base | experiment | {"free_trained": free(agent), "wait_trained": wait(agent, path),
-                                               "how": how}
-                base = base or {k: row[k] for k in ("scene", "thesis", "judge_samples", "free_random",
-                                                    "wait_random")}
+                    row = base | experiment | {"free_trained": free(f"ppo:{path}"),
+                                               "wait_trained": wait(f"ppo:{path}", path), "how": how}
                 rows.append(row)
                 _write(out, "table_4_7.json", rows + _unreached(stored, rows))
     _write(out, "table_4_7.json", rows)  # done: rows of experiments no longer committed go

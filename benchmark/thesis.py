@@ -162,9 +162,9 @@ def policy_name(env: dict) -> str:
 
 def publish(run_dir: Path, root: Path = POLICIES_DIR, name: str | None = None, command: str | None = None) -> Path:
     """Copy a finished training run's policy, config and learning curve (gzipped) to results/policies/<name>/
-    (small files only: no checkpoints, no TensorBoard logs); `name` defaults to `policy_name` (Table 5.1's agents name their
-    initial adjustment rate: benchmark.risk.study.agent_name); `command`, how the run was trained, goes into the
-    summary so that the agent is reproducible. Returns the policy's new path."""
+    (small files only: no checkpoints, no TensorBoard logs); `name` defaults to `policy_name` (Table 5.1's agents
+    name their initial adjustment rate: benchmark.risk.study.agent_name); `command`, how the run was trained, goes
+    into the summary so that the agent is reproducible. Returns the policy's new path."""
     from benchmark.training import policy_file as pf
     from benchmark.training.trainer import publish_curve
 

@@ -354,23 +354,22 @@ def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int =
             sha1 = file_digest(policy)
             row["agent"] = str(policy.relative_to(POLICIES.parent.parent))
             row["policy_sha1"] = sha1
+            def wait(**judge):
+                w = waiting_time(scene, f"ppo:{policy}", shield="risk",
+                                 shield_options={"variant": variant, "threshold": c["threshold"]} | options,
+                                 task="reach", worlds=min(worlds, 64), seconds=seconds, safe_for=3.0,
+                                 device=device, backup=st.policy_file(), **judge)
+                return dataclasses.asdict(w) | {"text": w.text()}
+
             if same and old.get("policy_sha1") == sha1 and "trained" in old:
                 row["trained"] = old["trained"]
             else:
                 row["trained"] = evaluate_agent(scene, f"ppo:{policy}", variant, c["threshold"], episodes, worlds,
                                                 device=device, options=options)
-                w = waiting_time(scene, f"ppo:{policy}", shield="risk",
-                                 shield_options={"variant": variant, "threshold": c["threshold"]} | options,
-                                 task="reach", worlds=min(worlds, 64), seconds=seconds, safe_for=3.0,
-                                 device=device, backup=st.policy_file())
-                row["trained"]["wait"] = dataclasses.asdict(w) | {"text": w.text()}
+                row["trained"]["wait"] = wait()
             checks = THESIS_CHECKS.get(scene)
             if checks and "wait_thesis_checks" not in row["trained"]:  # as the thesis judges (backup_study)
-                w = waiting_time(scene, f"ppo:{policy}", shield="risk",
-                                 shield_options={"variant": variant, "threshold": c["threshold"]} | options,
-                                 task="reach", worlds=min(worlds, 64), seconds=seconds, safe_for=3.0,
-                                 device=device, backup=st.policy_file(), judge_samples=checks)
-                row["trained"]["wait_thesis_checks"] = dataclasses.asdict(w) | {"text": w.text()}
+                row["trained"]["wait_thesis_checks"] = wait(judge_samples=checks)
         rows.append(row)
         rest = [before[(k.key, r, v)] for k, r, v in keys[i + 1:] if (k.key, r, v) in before]
         path.write_text(json.dumps(rows + rest, indent=1) + "\n")

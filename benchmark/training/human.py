@@ -234,9 +234,9 @@ def evaluate(policy: str, worlds: int = EVAL_WORLDS, seconds: float = EVAL_SECON
 
 
 def publish(run_dir: Path, dest: Path, command: str | None = None) -> Path:
-    """Copy a run's policy.pt, config.json and learning curve (progress.json.gz) to `dest` and write summary.json: the config, seed,
-    device, env steps, wall-clock, the command, and the evaluation of the trained policy, the scripted controller
-    and a random policy."""
+    """Copy a run's policy.pt, config.json and learning curve (progress.json.gz) to `dest` and write summary.json:
+    the config, seed, device, env steps, wall-clock, the command, and the evaluation of the trained policy, the
+    scripted controller and a random policy."""
     from benchmark.training import policy_file
     from benchmark.training.trainer import publish_curve
 
