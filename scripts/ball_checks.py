@@ -17,8 +17,12 @@ from diagnostic_report import Report  # scripts/ is on sys.path when a script ru
 def checks(agent: str, scenes: list[str], wait_scenes: list[str], print=print) -> None:
     from benchmark import backup_study
 
+    from benchmark.agents.ppo import policy_path
+
+    own = policy_path(agent)  # a policy's safe starts are its own, as in Table 4.7 (None: the scene backup's)
     print(f"{agent}: Table 4.7 A, 1000 backup-task episodes of 2 s (each of 500 worlds' first 2, seed 0); B, one "
-          "episode of up to 60 s in each of 256 worlds from starts where the scene's backup is safe for 2 s")
+          f"episode of up to 60 s in each of 256 worlds from starts where {'it' if own else 'the scene backup'} "
+          "is safe for 2 s")
     for scene in scenes:
         thesis = backup_study.THESIS_4_7[scene]
         ref_a, ref_b = (thesis[0], thesis[2]) if agent == "random" else (thesis[1], thesis[3])
@@ -27,7 +31,7 @@ def checks(agent: str, scenes: list[str], wait_scenes: list[str], print=print) -
             line = f"  {scene}, {samples} check(s) per decision: A {100 * a:.1f} % collision-free (thesis {ref_a} %)"
             if scene in wait_scenes:
                 w = backup_study.waiting_time(scene, agent, task="backup", worlds=256, seconds=60.0, safe_for=2.0,
-                                              judge_samples=samples)
+                                              judge_samples=samples, backup=own)
                 line += f"; B {w.text()} until a collision ({w.collisions} in {w.seconds:.0f} s; thesis {ref_b} s)"
             print(line)
 
