@@ -56,6 +56,21 @@ def test_resume_takes_the_same_next_iteration(tmp_path):
         train(_reach(iterations=3), tmp_path / "straight")
 
 
+def test_max_std_bounds_the_action_noise_that_an_entropy_bonus_grows(tmp_path):
+    # a large entropy bonus grows the noise past 0.82 in three iterations; bounded, it stays at or below it
+    stds = {}
+    for name, bound in (("free", None), ("bounded", 0.82)):
+        train(_reach(iterations=3, entropy_coef=5.0, learning_rate=1e-2, max_std=bound), tmp_path / name)
+        records = json.loads((tmp_path / name / "progress.json").read_text())
+        stds[name] = [r["action_std"] for r in records]
+    print(f"\naction std per iteration: {stds}")
+    assert stds["free"][-1] > 0.82 and stds["free"][-1] > stds["free"][0]
+    assert max(stds["bounded"]) <= 0.82 + 1e-6
+    for bad in (0.0, -1.0, float("nan"), 0.5):  # 0.5: below the initial noise (0.8)
+        with pytest.raises(ValueError, match="max_std"):
+            _reach(max_std=bad)
+
+
 def test_exported_policy_round_trip_and_layout_check(tmp_path):
     result = train(_reach(iterations=1), tmp_path / "run")
     module, meta = policy_file.load(result.policy)

@@ -37,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "rigid moving obstacle (benchmark.envs.relative)")
     p.add_argument("--hidden", default=None, metavar="W1,W2,...",
                    help="the actor's and critic's hidden layer widths (default TrainConfig's, 128,128)")
+    p.add_argument("--max-std", type=float, default=None,
+                   help="upper bound of the action noise (default: unbounded; clipped actions let it grow)")
     p.add_argument("--iterations", type=int, default=2000)
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget of this call")
     p.add_argument("--kernel-cache", type=Path, default=None)
@@ -79,12 +81,14 @@ def main(argv=None):
                                     episode_seconds=args.episode_seconds, backup_continue=args.backup_continue,
                                     backup_observation=args.backup_observation,
                                     bookkeeping=training_bookkeeping(args.scene, args.bookkeeping, args.task)),
-                      iterations=args.iterations, **({} if args.hidden is None else {"hidden": hidden(args.hidden)}))
+                      iterations=args.iterations, max_std=args.max_std,
+                      **({} if args.hidden is None else {"hidden": hidden(args.hidden)}))
 
     def progress(done, total, r):
         unit = "baskets/s" if args.task == "basketball" else "targets/s"  # a basket is the hoop task's target
         extra = f" {r['targets_per_second']:.3f} {unit} collisions {r['collision']:.3f}" \
             if "targets_per_second" in r else ""
+        extra += f" std {r['action_std']:.2f}" if r.get("action_std") is not None else ""
         extra += "".join(f" {k.removeprefix('reward/')} {v:.3f}" for k, v in r.items() if k.startswith("reward/"))
         print(f"it {done}/{total} steps {r['env_steps']:.3e} wall {r['wall_clock_s']:.0f} s "
               f"{r['env_steps'] / max(r['wall_clock_s'], 1e-9):.3e} steps/s reward {r['mean_reward']:+.5f}{extra}",

@@ -30,6 +30,11 @@ class TrainConfig:
     learning_rate: float = 1e-3  # initial; the adaptive schedule keeps the KL near desired_kl
     entropy_coef: float = 0.005
     init_std: float = 0.8  # initial action noise (actions are clipped to [-1, 1])
+    # upper bound of the action noise (rsl-rl's std_range; None: unbounded, as rsl-rl's default). Actions are
+    # clipped to [-1, 1], so beyond a std of about 2 a larger one changes almost nothing the environment sees, and
+    # the entropy bonus keeps growing it: the backups trained without a bound ended at std 3-31 (their checkpoints'
+    # distribution.std_param), where the executed actions are random corners and the mean gets almost no gradient
+    max_std: float | None = None
     learning_epochs: int = 5
     mini_batches: int = 4
     gamma: float = 0.99
@@ -45,6 +50,11 @@ class TrainConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if self.max_std is not None and (isinstance(self.max_std, bool) or not (
+                isinstance(self.max_std, (int, float)) and math.isfinite(self.max_std) and self.max_std > 0)):
+            raise ValueError(f"max_std must be a positive number or None, got {self.max_std!r}")
+        if self.max_std is not None and self.max_std < self.init_std:
+            raise ValueError(f"max_std ({self.max_std}) must not be below init_std ({self.init_std})")
         if not (isinstance(self.entropy_coef, (int, float)) and math.isfinite(self.entropy_coef)
                 and self.entropy_coef >= 0):
             raise ValueError(f"entropy_coef must be a number >= 0, got {self.entropy_coef!r}")
@@ -69,7 +79,9 @@ class TrainConfig:
                           "gamma": self.gamma, "lam": 0.95, "entropy_coef": self.entropy_coef,
                           "desired_kl": self.desired_kl, "schedule": "adaptive"},
             "actor": {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu", "obs_normalization": True,
-                      "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std}},
+                      "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std,
+                                           **({} if self.max_std is None else
+                                              {"std_range": (1e-6, float(self.max_std))})}},
             "critic": {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu",
                        "obs_normalization": True},
         }
