@@ -69,6 +69,18 @@ def test_max_std_bounds_the_action_noise_that_an_entropy_bonus_grows(tmp_path):
     for bad in (0.0, -1.0, float("nan"), 0.5):  # 0.5: below the initial noise (0.8)
         with pytest.raises(ValueError, match="max_std"):
             _reach(max_std=bad)
+    with pytest.raises(ValueError, match="min_std"):
+        _reach(min_std=0.9)  # above the initial noise
+    # both bounds reach rsl-rl's distribution: a std parameter outside them acts as the bound
+    from rsl_rl.modules.distribution import GaussianDistribution
+
+    cfg = dict(_reach(min_std=0.25, max_std=1.0).ppo()["actor"]["distribution_cfg"])
+    assert cfg.pop("class_name") == "GaussianDistribution"
+    dist = GaussianDistribution(2, **cfg)
+    with torch.no_grad():
+        dist.std_param.copy_(torch.tensor([0.1, 3.0]))
+    dist.update(torch.zeros(1, 2))
+    torch.testing.assert_close(dist.std, torch.tensor([[0.25, 1.0]]))
 
 
 def test_exported_policy_round_trip_and_layout_check(tmp_path):

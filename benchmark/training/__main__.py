@@ -37,8 +37,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "rigid moving obstacle (benchmark.envs.relative)")
     p.add_argument("--hidden", default=None, metavar="W1,W2,...",
                    help="the actor's and critic's hidden layer widths (default TrainConfig's, 128,128)")
+    p.add_argument("--min-std", type=float, default=None, help="lower bound of the action noise (default: none)")
     p.add_argument("--max-std", type=float, default=None,
-                   help="upper bound of the action noise (default: unbounded; clipped actions let it grow)")
+                   help="upper bound of the action noise (default: none; clipped actions let it grow)")
+    p.add_argument("--entropy-coef", type=float, default=None,
+                   help="PPO's entropy bonus (default TrainConfig's, 0.005)")
     p.add_argument("--iterations", type=int, default=2000)
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget of this call")
     p.add_argument("--kernel-cache", type=Path, default=None)
@@ -81,8 +84,9 @@ def main(argv=None):
                                     episode_seconds=args.episode_seconds, backup_continue=args.backup_continue,
                                     backup_observation=args.backup_observation,
                                     bookkeeping=training_bookkeeping(args.scene, args.bookkeeping, args.task)),
-                      iterations=args.iterations, max_std=args.max_std,
-                      **({} if args.hidden is None else {"hidden": hidden(args.hidden)}))
+                      iterations=args.iterations, min_std=args.min_std, max_std=args.max_std,
+                      **({} if args.hidden is None else {"hidden": hidden(args.hidden)}),
+                      **({} if args.entropy_coef is None else {"entropy_coef": args.entropy_coef}))
 
     def progress(done, total, r):
         unit = "baskets/s" if args.task == "basketball" else "targets/s"  # a basket is the hoop task's target

@@ -30,10 +30,11 @@ class TrainConfig:
     learning_rate: float = 1e-3  # initial; the adaptive schedule keeps the KL near desired_kl
     entropy_coef: float = 0.005
     init_std: float = 0.8  # initial action noise (actions are clipped to [-1, 1])
-    # upper bound of the action noise (rsl-rl's std_range; None: unbounded, as rsl-rl's default). Actions are
-    # clipped to [-1, 1], so beyond a std of about 2 a larger one changes almost nothing the environment sees, and
-    # the entropy bonus keeps growing it: the backups trained without a bound ended at std 3-31 (their checkpoints'
-    # distribution.std_param), where the executed actions are random corners and the mean gets almost no gradient
+    # bounds of the action noise (rsl-rl's std_range; None: unbounded, as rsl-rl's default). Actions are clipped to
+    # [-1, 1], so beyond a std of about 2 a larger one changes almost nothing the environment sees, and the entropy
+    # bonus keeps growing it: the backups trained without a bound ended at std 3-31 (results/diagnostics/
+    # action_noise.txt), where the executed actions are random corners and the mean gets almost no gradient
+    min_std: float | None = None
     max_std: float | None = None
     learning_epochs: int = 5
     mini_batches: int = 4
@@ -50,11 +51,14 @@ class TrainConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
-        if self.max_std is not None and (isinstance(self.max_std, bool) or not (
-                isinstance(self.max_std, (int, float)) and math.isfinite(self.max_std) and self.max_std > 0)):
-            raise ValueError(f"max_std must be a positive number or None, got {self.max_std!r}")
-        if self.max_std is not None and self.max_std < self.init_std:
-            raise ValueError(f"max_std ({self.max_std}) must not be below init_std ({self.init_std})")
+        for name in ("min_std", "max_std"):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not (
+                    isinstance(value, (int, float)) and math.isfinite(value) and value > 0)):
+                raise ValueError(f"{name} must be a positive number or None, got {value!r}")
+        if not (self.min_std or 0.0) <= self.init_std <= (self.max_std or math.inf):
+            raise ValueError(f"init_std ({self.init_std}) must lie within min_std ({self.min_std}) and max_std "
+                             f"({self.max_std})")
         if not (isinstance(self.entropy_coef, (int, float)) and math.isfinite(self.entropy_coef)
                 and self.entropy_coef >= 0):
             raise ValueError(f"entropy_coef must be a number >= 0, got {self.entropy_coef!r}")
@@ -80,11 +84,16 @@ class TrainConfig:
                           "desired_kl": self.desired_kl, "schedule": "adaptive"},
             "actor": {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu", "obs_normalization": True,
                       "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std,
-                                           **({} if self.max_std is None else
-                                              {"std_range": (1e-6, float(self.max_std))})}},
+                                           **self._std_range()}},
             "critic": {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu",
                        "obs_normalization": True},
         }
+
+    def _std_range(self) -> dict:
+        """The distribution's std_range where a bound is set (rsl-rl's default (1e-6, 1e6) otherwise)."""
+        if self.min_std is None and self.max_std is None:
+            return {}
+        return {"std_range": (float(self.min_std or 1e-6), float(self.max_std or 1e6))}
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
