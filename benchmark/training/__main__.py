@@ -5,8 +5,21 @@ in calls of a few minutes (`--resume` goes on from the last checkpoint)."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
+
+
+# TrainConfig fields that a call may set (a single source of their defaults: TrainConfig itself)
+PPO_OPTIONS = {"entropy_coef": float, "learning_rate": float, "steps_per_iteration": int, "learning_epochs": int,
+               "mini_batches": int, "gamma": float, "desired_kl": float}
+
+
+def _default(name: str):
+    """TrainConfig's default of a field (imported here: the module's top stays free of the training stack)."""
+    from benchmark.training.config import TrainConfig
+
+    return next(f.default for f in dataclasses.fields(TrainConfig) if f.name == name)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,8 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--min-std", type=float, default=None, help="lower bound of the action noise (default: none)")
     p.add_argument("--max-std", type=float, default=None,
                    help="upper bound of the action noise (default: none; clipped actions let it grow)")
-    p.add_argument("--entropy-coef", type=float, default=None,
-                   help="PPO's entropy bonus (default TrainConfig's, 0.005)")
+    # PPO's settings, each defaulting to TrainConfig's
+    for name, kind in PPO_OPTIONS.items():
+        p.add_argument(f"--{name.replace('_', '-')}", type=kind, default=None,
+                       help=f"PPO's {name} (default TrainConfig's, {_default(name)})")
     p.add_argument("--iterations", type=int, default=2000)
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget of this call")
     p.add_argument("--kernel-cache", type=Path, default=None)
@@ -86,7 +101,7 @@ def main(argv=None):
                                     bookkeeping=training_bookkeeping(args.scene, args.bookkeeping, args.task)),
                       iterations=args.iterations, min_std=args.min_std, max_std=args.max_std,
                       **({} if args.hidden is None else {"hidden": hidden(args.hidden)}),
-                      **({} if args.entropy_coef is None else {"entropy_coef": args.entropy_coef}))
+                      **{name: getattr(args, name) for name in PPO_OPTIONS if getattr(args, name) is not None})
 
     def progress(done, total, r):
         unit = "baskets/s" if args.task == "basketball" else "targets/s"  # a basket is the hoop task's target
