@@ -31,9 +31,10 @@ class TrainConfig:
     entropy_coef: float = 0.005
     init_std: float = 0.8  # initial action noise (actions are clipped to [-1, 1])
     # bounds of the action noise (rsl-rl's std_range; None: unbounded, as rsl-rl's default). Actions are clipped to
-    # [-1, 1], so beyond a std of about 2 a larger one changes almost nothing the environment sees, and the entropy
-    # bonus keeps growing it: the backups trained without a bound ended at std 3-31 (results/diagnostics/
-    # action_noise.txt), where the executed actions are random corners and the mean gets almost no gradient
+    # [-1, 1], so past a std of about 2 nothing in the outcome pulls it back and the entropy bonus keeps growing it:
+    # the backups trained without a bound ended at std 3-29, their means grown past +-1 with it (results/diagnostics/
+    # action_noise.txt, action_saturation.txt). Bounding it did not improve the ball backup on a CPU's budget
+    # (results/diagnostics/ball_backup_noise_probe.txt)
     min_std: float | None = None
     max_std: float | None = None
     learning_epochs: int = 5

@@ -293,7 +293,8 @@ def main(argv=None):
             print(f"it {r['iteration'] + 1}/{cfg.iterations} steps {r['env_steps']:.3e} wall {r['wall_clock_s']:.0f} s "
                   f"{r['env_steps'] / max(r['wall_clock_s'], 1e-9):.3e} steps/s reward {r['mean_reward']:+.4f} "
                   f"targets/s {r['targets_per_second']:.3f} time to target {r['mean_time_to_target_s']:.2f} s "
-                  f"timeouts/s {r['timeouts_per_second']:.3f} std {r['action_std'] or float('nan'):.3f}", file=sys.stderr, flush=True)
+                  f"timeouts/s {r['timeouts_per_second']:.3f} std {r['action_std'] or float('nan'):.3f}",
+                  file=sys.stderr, flush=True)
 
         r = train(cfg, args.out, max_seconds=None if args.minutes is None else 60 * args.minutes, progress=progress)
         print(f"{r['iteration'] + 1} iterations, {r['env_steps']:.3e} env steps, {r['wall_clock_s']:.0f} s: "

@@ -184,7 +184,7 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
                     writer.add_scalar(key, value, it)
         record = {"iteration": it, "env_steps": (it + 1) * cfg.env_steps_per_iteration, "wall_clock_s": wall,
                   "mean_reward": venv.pop_mean_reward(), "episodes_ended": venv.episodes_ended,
-                  # the actor's noise: past about 2 its clipped actions are random corners (TrainConfig.max_std)
+                  # the actor's noise (mean std): with actions clipped to [-1, 1] it can grow unchecked (max_std)
                   "action_std": stats_dict.get("Model/mean_policy_std"),
                   **{k.removeprefix("/episode/"): v for k, v in venv.episode_stats.items()}}
         records.append(record)
