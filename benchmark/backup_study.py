@@ -76,6 +76,9 @@ EXPERIMENTS = (
     ("ball", "ball-backup-decision-checks-s0",
      "trained with one collision check per decision, at t + 1 (judge_samples 1, the thesis' section 4.6.1; the "
      "scene's backup: 3 checks)"),
+    ("human", "human-backup-bounded-noise-s0",
+     "its action noise bounded to std [0.25, 1] and no entropy bonus (TrainConfig.min_std / max_std, entropy_coef "
+     "0; the scene's backup grew its std without bound)"),
 )
 
 
