@@ -21,6 +21,13 @@ def training_bookkeeping(scene: str, choice: str = "auto", task: str = "reach") 
     return "host" if scene_spec(scene).moving or task in ("backup", "basketball") else "device"
 
 
+def std_range(min_std: float | None, max_std: float | None) -> dict:
+    """rsl-rl's GaussianDistribution std_range where a bound is set (its default (1e-6, 1e6) otherwise)."""
+    if min_std is None and max_std is None:
+        return {}
+    return {"std_range": (float(min_std or 1e-6), float(max_std or 1e6))}
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     env: EnvConfig
@@ -85,16 +92,10 @@ class TrainConfig:
                           "desired_kl": self.desired_kl, "schedule": "adaptive"},
             "actor": {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu", "obs_normalization": True,
                       "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std,
-                                           **self._std_range()}},
+                                           **std_range(self.min_std, self.max_std)}},
             "critic": {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu",
                        "obs_normalization": True},
         }
-
-    def _std_range(self) -> dict:
-        """The distribution's std_range where a bound is set (rsl-rl's default (1e-6, 1e6) otherwise)."""
-        if self.min_std is None and self.max_std is None:
-            return {}
-        return {"std_range": (float(self.min_std or 1e-6), float(self.max_std or 1e6))}
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)

@@ -52,6 +52,8 @@ class HumanTrainConfig:
     learning_rate: float = 1e-3
     entropy_coef: float = 0.005
     init_std: float = 0.8
+    min_std: float | None = None  # bounds of the action noise (TrainConfig.min_std / max_std)
+    max_std: float | None = None
     learning_epochs: int = 5
     mini_batches: int = 4
     gamma: float = 0.99
