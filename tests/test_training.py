@@ -71,6 +71,10 @@ def test_max_std_bounds_the_action_noise_that_an_entropy_bonus_grows(tmp_path):
             _reach(max_std=bad)
     with pytest.raises(ValueError, match="min_std"):
         _reach(min_std=0.9)  # above the initial noise
+    from benchmark.training.human import HumanTrainConfig  # the human's training shares TrainConfig.ppo
+
+    with pytest.raises(ValueError, match="max_std"):
+        HumanTrainConfig(max_std=0.5)
     # both bounds reach rsl-rl's distribution: a std parameter outside them acts as the bound
     from rsl_rl.modules.distribution import GaussianDistribution
 

@@ -21,6 +21,16 @@ def training_bookkeeping(scene: str, choice: str = "auto", task: str = "reach") 
     return "host" if scene_spec(scene).moving or task in ("backup", "basketball") else "device"
 
 
+def check_std_bounds(min_std, init_std: float, max_std) -> None:
+    """The action noise's bounds: each a positive number or None, the initial noise within them (clear errors)."""
+    for name, value in (("min_std", min_std), ("max_std", max_std)):
+        if value is not None and (isinstance(value, bool) or not (
+                isinstance(value, (int, float)) and math.isfinite(value) and value > 0)):
+            raise ValueError(f"{name} must be a positive number or None, got {value!r}")
+    if not (min_std or 0.0) <= init_std <= (max_std or math.inf):
+        raise ValueError(f"init_std ({init_std}) must lie within min_std ({min_std}) and max_std ({max_std})")
+
+
 def std_range(min_std: float | None, max_std: float | None) -> dict:
     """rsl-rl's GaussianDistribution std_range where a bound is set (its default (1e-6, 1e6) otherwise)."""
     if min_std is None and max_std is None:
@@ -40,8 +50,8 @@ class TrainConfig:
     # bounds of the action noise (rsl-rl's std_range; None: unbounded, as rsl-rl's default). Actions are clipped to
     # [-1, 1], so past a std of about 2 nothing in the outcome pulls it back and the entropy bonus keeps growing it:
     # the backups trained without a bound ended at std 3-29, their means grown past +-1 with it (results/diagnostics/
-    # action_noise.txt, action_saturation.txt). Bounding it did not improve the ball backup on a CPU's budget
-    # (results/diagnostics/ball_backup_noise_probe.txt)
+    # action_noise.txt, action_saturation.txt). Bounded, the human backup went from 23.3 s to > 50 600 s until a
+    # collision (Table 4.7); the ball backup gained nothing (results/diagnostics/ball_backup_noise_probe.txt)
     min_std: float | None = None
     max_std: float | None = None
     learning_epochs: int = 5
@@ -59,14 +69,7 @@ class TrainConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
-        for name in ("min_std", "max_std"):
-            value = getattr(self, name)
-            if value is not None and (isinstance(value, bool) or not (
-                    isinstance(value, (int, float)) and math.isfinite(value) and value > 0)):
-                raise ValueError(f"{name} must be a positive number or None, got {value!r}")
-        if not (self.min_std or 0.0) <= self.init_std <= (self.max_std or math.inf):
-            raise ValueError(f"init_std ({self.init_std}) must lie within min_std ({self.min_std}) and max_std "
-                             f"({self.max_std})")
+        check_std_bounds(self.min_std, self.init_std, self.max_std)
         if not (isinstance(self.entropy_coef, (int, float)) and math.isfinite(self.entropy_coef)
                 and self.entropy_coef >= 0):
             raise ValueError(f"entropy_coef must be a number >= 0, got {self.entropy_coef!r}")
