@@ -80,8 +80,14 @@ class Stack:
 # policy.pt --out runs/risk-data/human-continue-agent-V-6.5`, then `shieldbench risk train --data runs/risk-data/
 # human-continue --data runs/risk-data/human-continue-agent-A-6.5 --data runs/risk-data/human-continue-agent-B2b-6.5
 # --network N --epochs 10 --out results/risk/human-agentdata-N` for N in action, state
+# "bounded": the human backup trained with its action noise bounded (std in [0.25, 1], no entropy bonus; Table 4.7
+# B > 50 600 s), its dataset (`shieldbench risk data --scene human --points 983040 --backup results/policies/
+# human-backup-bounded-noise-s0/policy.pt --out runs/risk-data/human-bounded`) and the networks trained on it
+# (`shieldbench risk train --data runs/risk-data/human-bounded --network N --epochs 10 --out
+# results/risk/human-bounded-N` for N in action, state)
 STACKS = (Stack("human", "continue", "human-backup-continue-s0", "human-continue"),
-          Stack("human", "agentdata", "human-backup-continue-s0", "human-agentdata"))
+          Stack("human", "agentdata", "human-backup-continue-s0", "human-agentdata"),
+          Stack("human", "bounded", "human-backup-bounded-noise-s0", "human-bounded"))
 
 
 @dataclasses.dataclass
