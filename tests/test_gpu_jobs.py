@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from benchmark.risk import study
 from benchmark.training import jobs
 from benchmark.training.__main__ import build_parser
 
@@ -23,10 +24,17 @@ def test_every_job_parses_and_risk_jobs_use_the_calibrated_threshold(path):
         args = build_parser().parse_args([*words, "--out", f"runs/gpu/{name}"])
         assert f"-s{args.seed}" in name, f"{name}: the run name states another seed than --seed {args.seed}"
         options = dict(o.split("=", 1) for o in args.shield_option)
-        rate = re.search(r"-([\d.]+)pct-", name)
-        if args.shield == "risk" and rate:  # a Table 5.1 row: q_Th calibrated for its scene, variant and rate
-            entry = THRESHOLDS[f"{args.scene}/{options['variant']}/{rate.group(1)}"]
+        row = re.search(r"-([\d.]+)pct-(?:([a-z]+)-)?s\d", name)  # agent_name: ...-<rate>pct-[<stack label>-]s<seed>
+        if args.shield == "risk" and row:  # a Table 5.1 row: q_Th calibrated for its stack, variant and rate
+            rate, label = row.groups()
+            key = f"{args.scene}+{label}" if label else args.scene
+            entry = THRESHOLDS[f"{key}/{options['variant']}/{rate}"]
             assert float(options["threshold"]) == pytest.approx(entry["threshold"]), name
+            # a stack of our own: its own network and backup policy, as Table 5.1 evaluates the row
+            stack = next((st for st in study.STACKS if st.label == label), None) if label else study.Stack(args.scene)
+            assert stack is not None, f"{name}: no stack labelled {label!r} in benchmark.risk.study.STACKS"
+            for option, path in stack.options(options["variant"]).items():
+                assert (ROOT / options.get(option, "")).resolve() == Path(path).resolve(), f"{name}: {option}"
 
 
 def test_a_line_without_training_arguments_is_refused(tmp_path):
