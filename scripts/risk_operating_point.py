@@ -20,17 +20,14 @@ def main() -> None:
     from benchmark.backup_study import waiting_time
     from benchmark.risk import study
 
-    stacks = {st.label: st for st in study.STACKS}
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--stack", required=True, choices=sorted(stacks))
+    p.add_argument("--stack", required=True, choices=[st.label for st in study.STACKS])
     p.add_argument("--variant", default="A")
     p.add_argument("--threshold", type=float, required=True, help="q_Th")
     p.add_argument("--agent", required=True, help="the trained task policy (policy.pt)")
     p.add_argument("--out", default=None)
     args = p.parse_args()
-    stack = stacks[args.stack]
-    if not stack.ready(args.variant):
-        raise SystemExit(f"stack {args.stack!r}: no committed network for variant {args.variant} or no backup policy")
+    stack = study.stack_named(args.stack, args.variant)
     options = {"variant": args.variant, "threshold": args.threshold} | stack.options(args.variant)
     report = Report("risk_operating_point.py")
     report(f"# {stack.scene}, stack {stack.label} (on {stack.policy_file().parent.name}), variant {args.variant}, "

@@ -18,18 +18,15 @@ def main() -> None:
     from benchmark.backup_study import waiting_time
     from benchmark.risk import study
 
-    stacks = {st.label: st for st in study.STACKS}
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--stack", required=True, choices=sorted(stacks))
+    p.add_argument("--stack", required=True, choices=[st.label for st in study.STACKS])
     p.add_argument("--variant", default="A")
     p.add_argument("--thresholds", type=float, nargs="+", default=list(study.THRESHOLDS))
     p.add_argument("--worlds", type=int, default=64)
     p.add_argument("--seconds", type=float, default=60.0)
     p.add_argument("--out", default=None)
     args = p.parse_args()
-    stack = stacks[args.stack]
-    if not stack.ready(args.variant):
-        raise SystemExit(f"stack {args.stack!r}: no committed network for variant {args.variant} or no backup policy")
+    stack = study.stack_named(args.stack, args.variant)
     report = Report("risk_stack_sweep.py")
     report(f"# {stack.scene}, stack {stack.label} (on {stack.policy_file().parent.name}), variant {args.variant}, "
            f"random agent, {args.worlds} worlds x {args.seconds:g} s from starts where the backup is safe for 3 s")

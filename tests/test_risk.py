@@ -463,3 +463,22 @@ def test_evaluate_shielded_counts_each_worlds_first_episodes():
     assert got["collision_share"] == pytest.approx(np.mean([c for _, c in first]))
     assert got["targets_per_second"] == pytest.approx(np.mean([t for t, _ in first]))
     assert 0 < got["collision_share"] < 1  # both outcomes occur, so the count matters
+
+
+def test_stack_named_finds_a_committed_stack_and_names_what_is_missing(tmp_path, monkeypatch):
+    from benchmark.risk import study
+
+    monkeypatch.setattr(study, "ROOT", tmp_path)
+    monkeypatch.setattr(study, "POLICIES", tmp_path / "results" / "policies")
+    trial = study.Stack("human", "trial", "human-backup-trial", "human-trial")
+    monkeypatch.setattr(study, "STACKS", (trial,))
+    with pytest.raises(ValueError, match=r"no risk stack labelled 'other' \(.*trial"):
+        study.stack_named("other", "A")
+    with pytest.raises(ValueError, match="human-backup-trial/policy.pt"):
+        study.stack_named("trial", "A")
+    for path in (trial.policy_file(), trial.network_file("A")):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(b"")
+    assert study.stack_named("trial", "A") is trial
+    with pytest.raises(ValueError, match="human-trial-state/network.pt"):  # B2b reads the state network
+        study.stack_named("trial", "B2b")

@@ -90,6 +90,18 @@ STACKS = (Stack("human", "continue", "human-backup-continue-s0", "human-continue
           Stack("human", "bounded", "human-backup-bounded-noise-s0", "human-bounded"))
 
 
+def stack_named(label: str, variant: str) -> Stack:
+    """The stack of our own labelled `label` (STACKS), checked to have its backup policy and its network for
+    `variant` committed (scripts that evaluate one stack take it from here)."""
+    found = [st for st in STACKS if st.label == label]
+    if not found:
+        raise ValueError(f"no risk stack labelled {label!r} (benchmark.risk.study.STACKS: "
+                         f"{', '.join(st.label for st in STACKS)})")
+    if not found[0].ready(variant):
+        raise ValueError(f"risk stack {label!r}: {found[0].policy_file()} or {found[0].network_file(variant)} "
+                         "is not committed")
+    return found[0]
+
 @dataclasses.dataclass
 class Calibration:
     scene: str
