@@ -4,7 +4,7 @@ thresholds q_Th, from starts where that backup is safe for 3 s (as `benchmark.ri
 sweeps the scenes' committed stacks into results/thesis/figure_5_3.json):
 
     python scripts/risk_stack_sweep.py --stack bounded --variant A --thresholds 0.9 0.5 0.15 0.03 0.003 \
-        --out results/diagnostics/human_bounded_sweep.txt
+        --out results/diagnostics/human_stack_sweep.txt
 """
 
 from __future__ import annotations
