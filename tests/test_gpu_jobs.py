@@ -30,9 +30,9 @@ def test_every_job_parses_and_risk_jobs_use_the_calibrated_threshold(path):
             key = f"{args.scene}+{label}" if label else args.scene
             entry = THRESHOLDS[f"{key}/{options['variant']}/{rate}"]
             assert float(options["threshold"]) == pytest.approx(entry["threshold"]), name
-            # a stack of our own: its own network and backup policy, as Table 5.1 evaluates the row
-            stack = next((st for st in study.STACKS if st.label == label), None) if label else study.Stack(args.scene)
-            assert stack is not None, f"{name}: no stack labelled {label!r} in benchmark.risk.study.STACKS"
+            # a stack of our own (committed, or stack_named refuses): its own network and backup policy, as Table
+            # 5.1 evaluates the row
+            stack = study.stack_named(label, options["variant"]) if label else study.Stack(args.scene)
             for option, path in stack.options(options["variant"]).items():
                 assert (ROOT / options.get(option, "")).resolve() == Path(path).resolve(), f"{name}: {option}"
 

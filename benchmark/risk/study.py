@@ -102,6 +102,7 @@ def stack_named(label: str, variant: str) -> Stack:
                          "is not committed")
     return found[0]
 
+
 @dataclasses.dataclass
 class Calibration:
     scene: str
