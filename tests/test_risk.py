@@ -296,6 +296,56 @@ def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(
     assert len(calls) == len(keys) + 1
 
 
+def test_table_5_1_gives_an_agent_of_another_recipe_a_row_beside_its_own(tmp_path, monkeypatch):
+    """An agent named with a training recipe (AGENT_RECIPES) gets a row right under the row it shares q_Th with:
+    the same random agent (not measured again), its own trained figures, kept by recipe on a rerun."""
+    import dataclasses
+    import json
+
+    from benchmark import backup_study
+    from benchmark.risk import study
+
+    keys = [(s, r, v) for (s, r) in study.THESIS_5_1 for v in study.TABLE_5_1_VARIANTS]
+    (tmp_path / "risk_thresholds.json").write_text(json.dumps(
+        {f"{s}/{v}/{r:g}": {"threshold": 0.5, "rate": r / 100} for s, r, v in keys}))
+    policies = tmp_path / "policies"
+    monkeypatch.setattr(study, "POLICIES", policies)
+    monkeypatch.setattr(study, "STACKS", ())
+    scene, rate, variant = keys[1]
+    recipe = next(iter(study.AGENT_RECIPES))
+    for name, data in ((study.agent_name(scene, variant, rate), b"own"),
+                       (study.agent_name(scene, variant, rate, recipe=recipe), b"recipe")):
+        (policies / name).mkdir(parents=True)
+        (policies / name / "policy.pt").write_bytes(data)
+    assert study.agent_name(scene, variant, rate, recipe=recipe).endswith(f"pct-{recipe}-s0")
+    calls = []
+
+    def evaluate_agent(scene, agent, variant, threshold, episodes, worlds, device, options=None):
+        calls.append(agent)
+        return {"targets_per_second": float(len(calls)), "adjustment_rate": 0.1}
+
+    @dataclasses.dataclass
+    class Wait:
+        collisions: int = 1
+
+        def text(self):
+            return "1 s"
+
+    monkeypatch.setattr(study, "evaluate_agent", evaluate_agent)
+    monkeypatch.setattr(backup_study, "waiting_time", lambda *a, **k: Wait())
+    rows = study.table_5_1(tmp_path)
+    assert len(rows) == len(keys) + 1 and len(calls) == len(keys) + 2  # random rows, two trained agents
+    own, other = rows[1], rows[2]
+    assert "recipe" not in own and other["recipe"] == recipe
+    assert (other["scene"], other["rate"], other["variant"]) == (scene, rate, variant)
+    assert other["random"] == own["random"] and other["threshold"] == own["threshold"]
+    assert other["agent"].endswith(f"{recipe}-s0/policy.pt") and other["trained"] != own["trained"]
+    text = study.markdown_table_5_1(rows)
+    assert f"trained with {study.AGENT_RECIPES[recipe]}, {rate:g} % | {variant} |" in text
+    calls.clear()
+    assert study.table_5_1(tmp_path) == rows and calls == []  # a rerun keeps both rows
+
+
 def test_table_5_1_times_the_ball_rows_also_as_the_thesis_checks(tmp_path, monkeypatch):
     """A ball row's trained agent is timed twice: under our judge and with one collision check per decision
     (backup_study.THESIS_CHECKS); other scenes once. A rerun measures only a missing thesis-check time."""

@@ -284,12 +284,19 @@ THESIS_5_1 = {
 }
 TABLE_5_1_VARIANTS = ("A", "B2b")
 POLICIES = ROOT / "results" / "policies"
+# Training recipes other than a row's own (512 worlds on the CPU, TrainConfig's PPO settings): a committed agent
+# named with the recipe (agent_name's `recipe`) gets a row of its own under the row it shares q_Th and random agent
+# with. "w4096": 4096 worlds per PPO batch, the GPU jobs' batch, on the CPU (results/diagnostics/
+# learning_curves_batch.txt: per env step 1.5-2.2x the 512-world agents' reaching)
+AGENT_RECIPES = {"w4096": "4096 worlds"}
 
 
-def agent_name(scene: str, variant: str, rate: float, seed: int = 0, label: str = "") -> str:
+def agent_name(scene: str, variant: str, rate: float, seed: int = 0, label: str = "", recipe: str = "") -> str:
     """The committed task agent of a Table 5.1 row: results/policies/<this>/policy.pt (an experiment's stack adds
-    its label: human-single-risk-A-6.5pct-continue-s0)."""
-    return f"{scene}-single-risk-{variant}-{rate:g}pct-{label + '-' if label else ''}s{seed}"
+    its label: human-single-risk-A-6.5pct-continue-s0; an agent of another training recipe, AGENT_RECIPES, adds
+    that: space-single-risk-A-14pct-w4096-s0)."""
+    return f"{scene}-single-risk-{variant}-{rate:g}pct-{label + '-' if label else ''}" \
+        f"{recipe + '-' if recipe else ''}s{seed}"
 
 
 def table_5_1_stacks() -> list[Stack]:
@@ -350,25 +357,30 @@ def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int =
     before = {}
     if path.is_file():
         for r in json.loads(path.read_text()):
-            before[(r.get("stack", r["scene"]), r["rate"], r["variant"])] = r
+            before[(r.get("stack", r["scene"]), r["rate"], r["variant"], r.get("recipe", ""))] = r
     how = {"episodes": episodes, "worlds": worlds, "device": device, "seconds": seconds, "count": EPISODE_COUNT}
     rows = []
-    keys = [(st, r, v) for st in table_5_1_stacks() for (s, r) in THESIS_5_1 if s == st.scene
-            for v in TABLE_5_1_VARIANTS]
-    for i, (st, rate, variant) in enumerate(keys):
+    keys = [(st, r, v, recipe) for st in table_5_1_stacks() for (s, r) in THESIS_5_1 if s == st.scene
+            for v in TABLE_5_1_VARIANTS for recipe in ("", *AGENT_RECIPES)
+            if not recipe or (POLICIES / agent_name(s, v, r, label=st.label, recipe=recipe) / "policy.pt").is_file()]
+    for i, (st, rate, variant, recipe) in enumerate(keys):
         scene, options = st.scene, st.options(variant)
         c = cal[f"{st.key}/{variant}/{rate:g}"]
-        old = before.get((st.key, rate, variant), {})
+        old = before.get((st.key, rate, variant, recipe), {})
         same = old.get("threshold") == c["threshold"] and old.get("how") == how
         row = {"scene": scene, "rate": rate, "variant": variant, "threshold": c["threshold"],
-               "calibrated_rate": c["rate"], "thesis": THESIS_5_1[(scene, rate)], "how": how,
-               "random": old["random"] if same else evaluate_agent(scene, "random", variant, c["threshold"],
-                                                                   episodes, worlds, device=device,
-                                                                   options=options)}
+               "calibrated_rate": c["rate"], "thesis": THESIS_5_1[(scene, rate)], "how": how}
+        if recipe:  # the random agent of the row above: the same q_Th, the same evaluation
+            row["recipe"] = recipe
+            row["random"] = rows[-1]["random"]
+        else:
+            row["random"] = old["random"] if same else evaluate_agent(scene, "random", variant, c["threshold"],
+                                                                      episodes, worlds, device=device,
+                                                                      options=options)
         if st.label:
             row["stack"] = st.key
             row["backup_policy"] = str(st.policy_file().relative_to(ROOT))
-        policy = POLICIES / agent_name(scene, variant, rate, label=st.label) / "policy.pt"
+        policy = POLICIES / agent_name(scene, variant, rate, label=st.label, recipe=recipe) / "policy.pt"
         if policy.is_file():
             sha1 = file_digest(policy)
             row["agent"] = str(policy.relative_to(POLICIES.parent.parent))
@@ -390,7 +402,7 @@ def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int =
             if checks and "wait_thesis_checks" not in row["trained"]:  # as the thesis judges (backup_study)
                 row["trained"]["wait_thesis_checks"] = wait(judge_samples=checks)
         rows.append(row)
-        rest = [before[(k.key, r, v)] for k, r, v in keys[i + 1:] if (k.key, r, v) in before]
+        rest = [before[(k.key, r, v, e)] for k, r, v, e in keys[i + 1:] if (k.key, r, v, e) in before]
         path.write_text(json.dumps(rows + rest, indent=1) + "\n")
         if progress is not None:
             progress(i + 1, len(keys))
@@ -409,7 +421,9 @@ def markdown_table_5_1(rows: list[dict]) -> str:
              "A row \"<scene>, stack <label> (on <backup>)\" is "
              "ours, not the thesis': the risk shield on another backup policy and networks trained on its rollouts "
              "(`benchmark.risk.study.STACKS`, which says what each stack's networks learned from), its agents "
-             "`...-<rate>pct-<label>-s0`. Thesis / ours; regenerate "
+             "`...-<rate>pct-<label>-s0`. A row \"..., trained with <recipe>\" has the agent of another training "
+             "recipe (`benchmark.risk.study.AGENT_RECIPES`; the others: 512 worlds) at the q_Th of the row above it, "
+             "`...-<rate>pct-[<label>-]<recipe>-s0`. Thesis / ours; regenerate "
              "with `shieldbench thesis --table 5.1`.", "",
              "| scene, initial rate | variant | q_Th (rate) | random agent: target points/s | trained: target points/s "
              "| trained: adjustment rate | trained: time until collision | agent |",
@@ -425,6 +439,8 @@ def markdown_table_5_1(rows: list[dict]) -> str:
             ours_w += f" (at t + 1: {tr['wait_thesis_checks']['text']})"
         scene = r["scene"] if "stack" not in r else \
             f"{r['scene']}, stack {r['stack'].split('+', 1)[1]} (on {r['backup_policy'].split('/')[-2]})"
+        if "recipe" in r:
+            scene += f", trained with {AGENT_RECIPES[r['recipe']]}"
         lines.append(f"| {scene}, {r['rate']:g} % | {r['variant']} | {r['threshold']:.4f} "
                      f"({100 * r['calibrated_rate']:.1f} %) | {t[0][k]} / {r['random']['targets_per_second']:.3f} | "
                      f"{t[1][k]} / {ours_t} | {t[2][k]} % / {ours_a} | {t[3][k]} s / {ours_w} | "
