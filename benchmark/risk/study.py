@@ -287,7 +287,8 @@ POLICIES = ROOT / "results" / "policies"
 # Training recipes other than a row's own (512 worlds on the CPU, TrainConfig's PPO settings): a committed agent
 # named with the recipe (agent_name's `recipe`) gets a row of its own under the row it shares q_Th and random agent
 # with. "w4096": 4096 worlds per PPO batch, the GPU jobs' batch, on the CPU (results/diagnostics/
-# learning_curves_batch.txt: per env step 1.5-2.2x the 512-world agents' reaching)
+# learning_curves_batch.txt: per env step 1.5-2.2x the 512-world agents' reaching; the basketball agent, Table 5.2,
+# learned slower per env step)
 AGENT_RECIPES = {"w4096": "4096 worlds"}
 
 
