@@ -29,10 +29,6 @@ def _backup_names(policies: Path) -> dict[str, str]:
     return {hashlib.sha1(p.read_bytes()).hexdigest(): p.parent.name for p in sorted(policies.glob("*/policy.pt"))}
 
 
-def _rates(collisions: float, without_moving: float, seconds: float) -> tuple[float, float]:
-    return (collisions - without_moving) / seconds, without_moving / seconds
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--table", default="results/thesis/table_4_8.json")
@@ -53,7 +49,8 @@ def main() -> None:
             ours = row[horizon]
             if not ours["seconds"]:
                 continue
-            moving, static = _rates(ours["collisions"], ours["without_moving"], ours["seconds"])
+            static = ours["without_moving"] / ours["seconds"]
+            moving = ours["collisions"] / ours["seconds"] - static
             k = THESIS_COLUMNS[horizon]
             time = float(str(row["thesis"][k]).lstrip(">"))
             share = row["thesis_4_9"][k] / 100.0

@@ -4,6 +4,7 @@ eq. 5.2 (and fails closed), and the calibrated threshold meets the requested adj
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -247,14 +248,11 @@ def test_remove_rows_drops_only_the_named_configurations(tmp_path):
     assert runner.remove_rows(path, {"000000000000"}) == 0
 
 
-def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(tmp_path, monkeypatch):
-    """A rerun of Table 5.1 evaluates only what changed: a row whose q_Th and evaluation settings are the same keeps
-    its figures, a row whose committed policy file changed (SHA-1) is measured again, an interrupted run loses no
-    finished row."""
+def _table_5_1_scenes_only(tmp_path, monkeypatch):
+    """Table 5.1 of the scenes' committed stacks in tmp_path: q_Th 0.5 for every row (no calibration), the
+    agents under tmp_path/policies, no stack of our own. Returns (study, the rows' (scene, rate, variant), policies)."""
     import json
-    import dataclasses
 
-    from benchmark import backup_study
     from benchmark.risk import study
 
     keys = [(s, r, v) for (s, r) in study.THESIS_5_1 for v in study.TABLE_5_1_VARIANTS]
@@ -262,7 +260,26 @@ def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(
         {f"{s}/{v}/{r:g}": {"threshold": 0.5, "rate": r / 100} for s, r, v in keys}))
     policies = tmp_path / "policies"
     monkeypatch.setattr(study, "POLICIES", policies)
-    monkeypatch.setattr(study, "STACKS", ())  # the scenes' own stacks only (experiments: the next test)
+    monkeypatch.setattr(study, "STACKS", ())
+    return study, keys, policies
+
+
+@dataclasses.dataclass
+class _OneSecondWait:
+    """What benchmark.backup_study.waiting_time returns, reduced to what Table 5.1 reads."""
+    collisions: int = 1
+
+    def text(self):
+        return "1 s"
+
+
+def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(tmp_path, monkeypatch):
+    """A rerun of Table 5.1 evaluates only what changed: a row whose q_Th and evaluation settings are the same keeps
+    its figures, a row whose committed policy file changed (SHA-1) is measured again, an interrupted run loses no
+    finished row."""
+    from benchmark import backup_study
+
+    study, keys, policies = _table_5_1_scenes_only(tmp_path, monkeypatch)  # (stacks of our own: a later test)
     scene, rate, variant = keys[0]
     agent = policies / study.agent_name(scene, variant, rate) / "policy.pt"
     agent.parent.mkdir(parents=True)
@@ -274,15 +291,8 @@ def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(
         calls.append((scene, agent.split(":")[0], variant))
         return {"targets_per_second": float(len(calls))}
 
-    @dataclasses.dataclass
-    class Wait:
-        collisions: int = 1
-
-        def text(self):
-            return "1 s"
-
     monkeypatch.setattr(study, "evaluate_agent", evaluate_agent)
-    monkeypatch.setattr(backup_study, "waiting_time", lambda *a, **k: Wait())
+    monkeypatch.setattr(backup_study, "waiting_time", lambda *a, **k: _OneSecondWait())
     first = study.table_5_1(tmp_path)
     assert len(calls) == len(keys) + 1  # every random row and the one trained agent
     calls.clear()
@@ -299,18 +309,9 @@ def test_table_5_1_keeps_rows_measured_the_same_way_and_remeasures_changed_ones(
 def test_table_5_1_gives_an_agent_of_another_recipe_a_row_beside_its_own(tmp_path, monkeypatch):
     """An agent named with a training recipe (AGENT_RECIPES) gets a row right under the row it shares q_Th with:
     the same random agent (not measured again), its own trained figures, kept by recipe on a rerun."""
-    import dataclasses
-    import json
-
     from benchmark import backup_study
-    from benchmark.risk import study
 
-    keys = [(s, r, v) for (s, r) in study.THESIS_5_1 for v in study.TABLE_5_1_VARIANTS]
-    (tmp_path / "risk_thresholds.json").write_text(json.dumps(
-        {f"{s}/{v}/{r:g}": {"threshold": 0.5, "rate": r / 100} for s, r, v in keys}))
-    policies = tmp_path / "policies"
-    monkeypatch.setattr(study, "POLICIES", policies)
-    monkeypatch.setattr(study, "STACKS", ())
+    study, keys, policies = _table_5_1_scenes_only(tmp_path, monkeypatch)
     scene, rate, variant = keys[1]
     recipe = next(iter(study.AGENT_RECIPES))
     for name, data in ((study.agent_name(scene, variant, rate), b"own"),
@@ -324,15 +325,8 @@ def test_table_5_1_gives_an_agent_of_another_recipe_a_row_beside_its_own(tmp_pat
         calls.append(agent)
         return {"targets_per_second": float(len(calls)), "adjustment_rate": 0.1}
 
-    @dataclasses.dataclass
-    class Wait:
-        collisions: int = 1
-
-        def text(self):
-            return "1 s"
-
     monkeypatch.setattr(study, "evaluate_agent", evaluate_agent)
-    monkeypatch.setattr(backup_study, "waiting_time", lambda *a, **k: Wait())
+    monkeypatch.setattr(backup_study, "waiting_time", lambda *a, **k: _OneSecondWait())
     rows = study.table_5_1(tmp_path)
     assert len(rows) == len(keys) + 1 and len(calls) == len(keys) + 2  # random rows, two trained agents
     own, other = rows[1], rows[2]
@@ -350,17 +344,10 @@ def test_table_5_1_times_the_ball_rows_also_as_the_thesis_checks(tmp_path, monke
     """A ball row's trained agent is timed twice: under our judge and with one collision check per decision
     (backup_study.THESIS_CHECKS); other scenes once. A rerun measures only a missing thesis-check time."""
     import json
-    import dataclasses
 
     from benchmark import backup_study
-    from benchmark.risk import study
 
-    keys = [(s, r, v) for (s, r) in study.THESIS_5_1 for v in study.TABLE_5_1_VARIANTS]
-    (tmp_path / "risk_thresholds.json").write_text(json.dumps(
-        {f"{s}/{v}/{r:g}": {"threshold": 0.5, "rate": r / 100} for s, r, v in keys}))
-    policies = tmp_path / "policies"
-    monkeypatch.setattr(study, "POLICIES", policies)
-    monkeypatch.setattr(study, "STACKS", ())
+    study, keys, policies = _table_5_1_scenes_only(tmp_path, monkeypatch)
     for scene in ("space", "ball"):
         _, rate, variant = next(k for k in keys if k[0] == scene)
         agent = policies / study.agent_name(scene, variant, rate) / "policy.pt"
