@@ -441,7 +441,7 @@ def markdown_table_5_1(rows: list[dict]) -> str:
         scene = r["scene"] if "stack" not in r else \
             f"{r['scene']}, stack {r['stack'].split('+', 1)[1]} (on {r['backup_policy'].split('/')[-2]})"
         if "recipe" in r:
-            scene += f", trained with {AGENT_RECIPES[r['recipe']]}"
+            scene += f", trained with {AGENT_RECIPES.get(r['recipe'], r['recipe'])}"
         lines.append(f"| {scene}, {r['rate']:g} % | {r['variant']} | {r['threshold']:.4f} "
                      f"({100 * r['calibrated_rate']:.1f} %) | {t[0][k]} / {r['random']['targets_per_second']:.3f} | "
                      f"{t[1][k]} / {ours_t} | {t[2][k]} % / {ours_a} | {t[3][k]} s / {ours_w} | "
