@@ -79,6 +79,9 @@ EXPERIMENTS = (
     ("human", "human-backup-bounded-noise-s0",
      "its action noise bounded to std [0.25, 1] and no entropy bonus (TrainConfig.min_std / max_std, entropy_coef "
      "0; the scene's backup grew its std without bound)"),
+    ("ball", "ball-backup-bounded-noise-s0-gpu",
+     "trained on one GPU with 4096 worlds and 96 steps per PPO update (32 times the scene's backup's batch), its "
+     "action noise bounded to std [0.25, 1], no entropy bonus, undiscounted (gamma 1)"),
 )
 
 
