@@ -99,6 +99,14 @@ TABLE_4_4 = (  # ARMAR-6, simultaneous targets
     Ablation("trained without, evaluated with collision avoidance, actual values", "armar6", "simultaneous",
              "armar6-simultaneous-kinematic-dynamic-s0", "braking", 1.86, 0.0, 23.0, env_options=_ACTUAL,
              needs=_UNSHIELDED),
+    # ours: the same two rows with an agent whose action noise is bounded to [0.25, 1] and no entropy bonus
+    # (scripts/gpu_jobs/2026-12-21-s13.txt); the unbounded agent's std grew from 0.81 to 5.9 and it barely learned
+    Ablation("ours, noise bounded: trained and evaluated without collision avoidance, actual values", "armar6",
+             "simultaneous", "armar6-simultaneous-kinematic-dynamic-bounded-s0", "kinematic", 2.32, 64.8, None,
+             env_options=_ACTUAL, needs=_UNSHIELDED + ", action noise bounded"),
+    Ablation("ours, noise bounded: trained without, evaluated with collision avoidance, actual values", "armar6",
+             "simultaneous", "armar6-simultaneous-kinematic-dynamic-bounded-s0", "braking", 1.86, 0.0, 23.0,
+             env_options=_ACTUAL, needs=_UNSHIELDED + ", action noise bounded"),
     Ablation("trained and evaluated with collision avoidance, actual values", "armar6", "simultaneous",
              "armar6-simultaneous-braking-dynamic-s0", "braking", 2.01, 0.0, 9.1, env_options=_ACTUAL,
              needs="an agent trained behind the braking shield under dynamic fidelity, reward on the actual robot"),

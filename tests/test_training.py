@@ -171,9 +171,9 @@ def test_ablation_tables_evaluate_committed_agents_and_name_what_is_missing(tmp_
     from benchmark import thesis
 
     missing = thesis.evaluate("4.4", tmp_path, root=tmp_path / "no_policies", episodes=4, worlds=4)
-    assert [e["ours"] is None for e in missing] == [False, True, True, True, True]  # random needs no policy
+    assert [e["ours"] is None for e in missing] == [False] + [True] * 6  # random needs no policy
     text = thesis.markdown("4.4", missing)
-    assert text.count("not trained yet") == 4 and "dynamic fidelity" in text
+    assert text.count("not trained yet") == 6 and "dynamic fidelity" in text
     row = missing[0]["ours"]
     assert row["policy"] == "random" and row["episodes"] == 4 and row["shield"] == "kinematic"
     assert "| random agent, no collision avoidance | 0.01 / " in text
@@ -234,4 +234,5 @@ def test_table_4_3_states_the_spread_over_seeds_and_dynamic_agents_have_their_ow
     assert thesis.policy_name(env | {"fidelity": "kinematic"}) == "armar6-simultaneous-braking-s0"
     assert thesis.policy_name(env | {"fidelity": "dynamic"}) == "armar6-simultaneous-braking-dynamic-s0"
     assert {r.agent for r in thesis.TABLE_4_4 if dict(r.env_options).get("fidelity") == "dynamic"} == {
-        "armar6-simultaneous-kinematic-dynamic-s0", "armar6-simultaneous-braking-dynamic-s0"}
+        "armar6-simultaneous-kinematic-dynamic-s0", "armar6-simultaneous-kinematic-dynamic-bounded-s0",
+        "armar6-simultaneous-braking-dynamic-s0"}
