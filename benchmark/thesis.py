@@ -329,7 +329,8 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
     lines = [f"# Thesis Table {table} beside shieldbench", "",
              f"Thesis: Table {table} ({what}; 900 episodes of 8 s). Ours: 900 episodes of 8 s, judged at 24 poses per "
              "step, kinematic fidelity (the setpoints) except the rows on actual values (dynamic fidelity: the robot "
-             f"simulated with its drives and judged as it moves); regenerate with `shieldbench thesis --table {table}`.",
+             "simulated with its drives and judged as it moves); regenerate with "
+             f"`shieldbench thesis --table {table}`.",
              "",
              f"| configuration | target points/s: thesis / ours | episodes with collision: thesis / ours | {third}: "
              "thesis / ours | agent (ours) |",

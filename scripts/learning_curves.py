@@ -47,10 +47,12 @@ def main():
     for folder in [POLICIES / f for f in folders] + runs:
         name = folder.name if folder.parent == POLICIES else str(folder)
         records = read_curve(folder)
-        if args.metric not in records[0]:
+        if not any(args.metric in r for r in records):
             raise SystemExit(f"{name}: no metric {args.metric!r}; the records have {', '.join(records[0])}")
-        value = np.array([r[args.metric] for r in records], float)
-        weight = np.array([r.get("episodes_ended", 1) for r in records], float)
+        # an iteration in which no episode ended has no episode metrics (the first ones of a run, and after a
+        # resume that restarts the episodes: moving obstacles, dynamic fidelity); it weighs nothing
+        value = np.array([r.get(args.metric, np.nan) for r in records], float)
+        weight = np.array([r.get("episodes_ended", 1) if args.metric in r else 0 for r in records], float)
         n = len(records)
         if args.env_steps:  # iteration edges where each window of env steps begins
             steps = np.array([r["env_steps"] for r in records], float) / (args.env_steps * 1e6)
@@ -62,7 +64,7 @@ def main():
         cells = []
         for lo, hi in zip(edges[:-1], edges[1:]):
             w = weight[lo:hi]
-            mean = np.average(value[lo:hi], weights=w) if w.sum() > 0 else float("nan")
+            mean = np.average(np.nan_to_num(value[lo:hi]), weights=w) if w.sum() > 0 else float("nan")
             where = f"{records[lo]['env_steps'] / 1e6:.1f}-{records[hi - 1]['env_steps'] / 1e6:.1f}M" \
                 if args.env_steps else f"{lo}-{hi - 1}"
             cells.append(f"{where}: {mean:.3f}")

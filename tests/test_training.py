@@ -236,3 +236,25 @@ def test_table_4_3_states_the_spread_over_seeds_and_dynamic_agents_have_their_ow
     assert {r.agent for r in thesis.TABLE_4_4 if dict(r.env_options).get("fidelity") == "dynamic"} == {
         "armar6-simultaneous-kinematic-dynamic-s0", "armar6-simultaneous-kinematic-dynamic-bounded-s0",
         "armar6-simultaneous-braking-dynamic-s0"}
+
+
+def test_learning_curves_skip_iterations_in_which_no_episode_ended(tmp_path):
+    """scripts/learning_curves.py: a record without the metric (no episode ended in that iteration: the first ones,
+    and those after a resume that restarts the episodes) weighs nothing; the others are weighted by their episodes."""
+    import subprocess
+    import sys
+
+    run = tmp_path / "run"
+    run.mkdir()
+    records = [{"iteration": 0, "env_steps": 1e6, "episodes_ended": 0},
+               {"iteration": 1, "env_steps": 2e6, "episodes_ended": 3, "targets_per_second": 0.2},
+               {"iteration": 2, "env_steps": 3e6, "episodes_ended": 0},
+               {"iteration": 3, "env_steps": 4e6, "episodes_ended": 1, "targets_per_second": 0.6}]
+    (run / "progress.json").write_text(json.dumps(records))
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(root / "scripts" / "learning_curves.py"), str(run), "--parts", "1"],
+                         capture_output=True, text=True, cwd=root, check=True).stdout
+    assert "0-3: 0.300" in out  # (3 x 0.2 + 1 x 0.6) / 4
+    missing = subprocess.run([sys.executable, str(root / "scripts" / "learning_curves.py"), str(run), "--metric",
+                              "collision"], capture_output=True, text=True, cwd=root)
+    assert missing.returncode != 0 and "no metric 'collision'" in missing.stderr
