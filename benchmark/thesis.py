@@ -188,6 +188,8 @@ def publish(run_dir: Path, root: Path = POLICIES_DIR, name: str | None = None, c
     summary = {k: meta[k] for k in ("iterations", "env_steps", "wall_clock_s")} | {
         "device": meta["provenance"]["device"], "machine": meta["provenance"]["machine"],
         "seed": meta["provenance"]["seed"], "commit": meta["provenance"]["commit"]} | (
+        # a run that started from another's policy: env steps and wall-clock above include that policy's
+        {"init_from": meta["provenance"]["init_from"]} if meta["provenance"].get("init_from") else {}) | (
         {"command": command} if command else {})
     (dest / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     return dest / "policy.pt"

@@ -121,6 +121,61 @@ def test_exported_policy_round_trip_and_layout_check(tmp_path):
         make_policy(f"ppo:{tmp_path / 'missing.pt'}", env)
 
 
+def test_init_from_starts_the_actor_from_a_policy_file_and_counts_on_from_its_env_steps(tmp_path):
+    """--init-from: the exported actor (normaliser and MLP) lands in rsl-rl's actor unchanged (the same actions
+    on fresh observations), the new run's env steps and wall-clock count on from the policy's, its provenance and
+    published summary name the policy by SHA-1; another scene, other widths or another layout are refused."""
+    from rsl_rl.models import MLPModel
+    from tensordict import TensorDict
+
+    from benchmark import thesis
+    from benchmark.agents.ppo import file_digest
+    from benchmark.training.trainer import _load_actor
+
+    first = train(_reach(iterations=2, entropy_coef=0.5), tmp_path / "first")
+    module, meta = policy_file.load(first.policy)
+    cfg = _reach(iterations=2, init_from=str(first.policy))
+    env = make_env(cfg.env)
+    actor_cfg = cfg.ppo()["actor"]
+    obs = torch.randn(64, env.observation_size) * 3
+    td = TensorDict({"policy": obs}, batch_size=[64])
+    actor = MLPModel(td, {"actor": ["policy"]}, "actor", env.num_actions, hidden_dims=actor_cfg["hidden_dims"],
+                     activation=actor_cfg["activation"], obs_normalization=True,
+                     distribution_cfg=actor_cfg["distribution_cfg"])
+    actor.eval()
+    with torch.inference_mode():
+        assert not torch.allclose(module(obs), actor(td))  # a fresh actor acts otherwise
+    _load_actor(actor, cfg, env.observation_layout)
+    with torch.inference_mode():
+        torch.testing.assert_close(module(obs), actor(td), rtol=0, atol=0)
+    # the run: on from the first run's 2 x 8 x 16 env steps and its wall-clock, the policy named in its provenance
+    second = train(cfg, tmp_path / "second")
+    records = json.loads((tmp_path / "second" / "progress.json").read_text())
+    assert [r["env_steps"] for r in records] == [3 * 128, 4 * 128] and second.env_steps == 4 * 128
+    assert records[0]["wall_clock_s"] > meta["wall_clock_s"]
+    _, second_meta = policy_file.load(second.policy)
+    started = second_meta["provenance"]["init_from"]
+    assert started["sha1"] == file_digest(first.policy) and started["env_steps"] == 2 * 128
+    assert second_meta["env_steps"] == 4 * 128 and second_meta["iterations"] == 2
+    summary = json.loads((thesis.publish(tmp_path / "second", root=tmp_path / "policies", name="second").parent
+                          / "summary.json").read_text())
+    assert summary["env_steps"] == 4 * 128 and summary["init_from"]["sha1"] == started["sha1"]
+    # refused before a run folder exists: another scene, other widths, a file that is no policy
+    for bad, match in ((dict(env=EnvConfig(scene="two_iiwas", shield="kinematic", num_worlds=16, seed=5)),
+                        "trained on scene 'one_iiwa'"), (dict(hidden=(64, 64)), "hidden widths")):
+        with pytest.raises(ValueError, match=match):
+            train(TrainConfig(**(dict(env=cfg.env, init_from=cfg.init_from, iterations=1) | bad)),
+                  tmp_path / "refused")
+        assert not (tmp_path / "refused").exists()
+    with pytest.raises(ValueError, match="no such file"):
+        train(_reach(iterations=1, init_from=str(tmp_path / "missing.pt")), tmp_path / "refused")
+    # another task on the same scene (velocity: other observations) is refused by name
+    velocity = TrainConfig(env=EnvConfig(scene="one_iiwa", task="velocity", shield="kinematic", num_worlds=16),
+                           init_from=str(first.policy))
+    with pytest.raises(ValueError, match="task"):
+        train(velocity, tmp_path / "refused")
+
+
 # the robots' policies (the trained human's own, human-reach-*, drives the human: tests/test_human_reach.py)
 COMMITTED = sorted(p for p in (REPO / "results" / "policies").glob("*/policy.pt")
                    if not p.parent.name.startswith("human-reach-"))

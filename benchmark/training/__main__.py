@@ -57,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name, kind in PPO_OPTIONS.items():
         p.add_argument(f"--{name.replace('_', '-')}", type=kind, default=None,
                        help=f"PPO's {name} (default TrainConfig's, {_default(name)})")
+    p.add_argument("--init-from", type=Path, default=None, metavar="POLICY",
+                   help="start the actor from this policy file (results/policies/<name>/policy.pt): the critic, "
+                        "optimiser and action noise start afresh, env steps count on from the policy's")
     p.add_argument("--iterations", type=int, default=2000)
     p.add_argument("--minutes", type=float, default=None, help="wall-clock budget of this call")
     p.add_argument("--kernel-cache", type=Path, default=None)
@@ -100,6 +103,7 @@ def main(argv=None):
                                     backup_observation=args.backup_observation,
                                     bookkeeping=training_bookkeeping(args.scene, args.bookkeeping, args.task)),
                       iterations=args.iterations, min_std=args.min_std, max_std=args.max_std,
+                      init_from="" if args.init_from is None else str(args.init_from),
                       **({} if args.hidden is None else {"hidden": hidden(args.hidden)}),
                       **{name: getattr(args, name) for name in PPO_OPTIONS if getattr(args, name) is not None})
 

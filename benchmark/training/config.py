@@ -59,6 +59,11 @@ class TrainConfig:
     gamma: float = 0.99
     desired_kl: float = 0.01
     save_every: int = 25  # iterations between checkpoints
+    # a committed policy file (results/policies/<name>/policy.pt) whose actor, observation normaliser and MLP, starts
+    # this run: a short GPU window can go on with an agent whose checkpoints stayed on another machine. The critic,
+    # the optimiser and the action noise (init_std) start afresh; env steps and wall-clock count on from the
+    # policy's own (benchmark.training.trainer.initial_policy)
+    init_from: str = ""
 
     def __post_init__(self):
         for name in ("iterations", "steps_per_iteration", "learning_epochs", "mini_batches", "save_every"):
@@ -75,6 +80,8 @@ class TrainConfig:
             raise ValueError(f"entropy_coef must be a number >= 0, got {self.entropy_coef!r}")
         if not (0 < self.gamma <= 1):
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
+        if not isinstance(self.init_from, str):
+            raise ValueError(f"init_from must be a policy file's path or empty, got {self.init_from!r}")
         if not self.hidden or not all(isinstance(h, int) and h >= 1 for h in self.hidden):
             raise ValueError(f"hidden must be positive layer widths, got {self.hidden!r}")
 

@@ -121,6 +121,8 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
         if config_path.exists():
             raise ValueError(f"{run_dir} already holds a training run: --resume it or choose a new --out")
         provenance = _provenance(cfg)
+        if cfg.init_from:  # checked before anything is written: a wrong file costs no run folder
+            provenance["init_from"] = initial_policy(cfg)
         run_dir.mkdir(parents=True, exist_ok=True)
         _write_json(config_path, {"config": cfg.to_dict(), "provenance": provenance})
 
@@ -133,7 +135,12 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
     with contextlib.redirect_stdout(log):
         runner = _Runner(venv, cfg.ppo(), log_dir=str(run_dir / "tensorboard"), device=venv.device)
     records = _read_records(run_dir)
-    wall_before = 0.0
+    # a run started from another's policy counts its env steps and wall-clock on from that policy's
+    before = provenance.get("init_from") or {}
+    steps_before = int(before.get("env_steps", 0))
+    wall_before = float(before.get("wall_clock_s", 0.0))
+    if checkpoint is None and before:
+        _load_actor(runner.alg.get_policy(), cfg, env.observation_layout)
     if checkpoint is not None:
         infos = runner.load(str(checkpoint), map_location=venv.device)
         exact = infos.get("env") is not None
@@ -166,11 +173,11 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
         path.parent.mkdir(exist_ok=True)
         tmp = path.with_name(path.name + ".tmp")
         runner.save(str(tmp), infos={"env": snapshot(), "rng": _rng_states(), "wall_clock_s": wall,
-                                     "env_steps": (it + 1) * cfg.env_steps_per_iteration})
+                                     "env_steps": steps_before + (it + 1) * cfg.env_steps_per_iteration})
         tmp.replace(path)
         for old in sorted(path.parent.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))[:-KEEP_CHECKPOINTS]:
             old.unlink()  # the latest few are enough to resume; a long run would otherwise fill the disk
-        meta = header | {"iterations": it + 1, "env_steps": (it + 1) * cfg.env_steps_per_iteration,
+        meta = header | {"iterations": it + 1, "env_steps": steps_before + (it + 1) * cfg.env_steps_per_iteration,
                          "wall_clock_s": wall}
         policy_file.export(runner.alg.get_policy(), run_dir / "policy.pt", meta)
 
@@ -182,7 +189,8 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
             if writer is not None:
                 for key, value in venv.episode_stats.items():
                     writer.add_scalar(key, value, it)
-        record = {"iteration": it, "env_steps": (it + 1) * cfg.env_steps_per_iteration, "wall_clock_s": wall,
+        record = {"iteration": it, "env_steps": steps_before + (it + 1) * cfg.env_steps_per_iteration,
+                  "wall_clock_s": wall,
                   "mean_reward": venv.pop_mean_reward(), "episodes_ended": venv.episodes_ended,
                   # the actor's noise (mean std): with actions clipped to [-1, 1] it can grow unchecked (max_std)
                   "action_std": stats_dict.get("Model/mean_policy_std"),
@@ -213,7 +221,48 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
     last = state["last"]
     done = last["iteration"] + 1
     return TrainResult(run_dir=run_dir, policy=run_dir / "policy.pt", iterations=done,
-                       env_steps=done * cfg.env_steps_per_iteration, wall_clock_s=last["wall_clock_s"], last=last)
+                       env_steps=last["env_steps"], wall_clock_s=last["wall_clock_s"], last=last)
+
+
+def initial_policy(cfg: TrainConfig) -> dict:
+    """What `cfg.init_from` names (a policy file: benchmark.training.policy_file), checked against `cfg` before a
+    run starts from it: the same actor widths and the same scene, task and targets (the observation layout is
+    compared once the environment exists, `_load_actor`). Its env steps and wall-clock, so that the new run counts
+    on from them, and its SHA-1, so that the run says exactly which weights it began with."""
+    from benchmark.agents.ppo import file_digest
+    from benchmark.training import policy_file
+
+    path = Path(cfg.init_from)
+    _, meta = policy_file.load(path)
+    theirs = meta.get("train", {})
+    if tuple(theirs.get("hidden", ())) != tuple(cfg.hidden):
+        raise ValueError(f"--init-from {path}: its actor has hidden widths {theirs.get('hidden')}, this run "
+                         f"{list(cfg.hidden)}")
+    for key in ("scene", "task", "targets"):
+        if meta["env"].get(key) != getattr(cfg.env, key):
+            raise ValueError(f"--init-from {path}: trained on {key} {meta['env'].get(key)!r}, this run has "
+                             f"{getattr(cfg.env, key)!r}")
+    return {"policy": str(path), "sha1": file_digest(path), "iterations": int(meta["iterations"]),
+            "env_steps": int(meta["env_steps"]), "wall_clock_s": float(meta["wall_clock_s"]),
+            "device": meta["provenance"]["device"], "shield": meta["env"]["shield"]}
+
+
+def _load_actor(actor, cfg: TrainConfig, layout: dict) -> None:
+    """Copy the exported actor of `cfg.init_from` (observation normaliser and MLP) into rsl-rl's actor; its action
+    noise keeps the run's init_std. Every exported tensor must land on one of the same name and shape."""
+    from benchmark.training import policy_file
+
+    module, meta = policy_file.load(Path(cfg.init_from))
+    policy_file.check_layout(meta, layout, f"--init-from {cfg.init_from}")
+    exported = module.state_dict()
+    own = actor.state_dict()
+    wrong = [k for k, v in exported.items() if k not in own or own[k].shape != v.shape]
+    if wrong:
+        raise ValueError(f"--init-from {cfg.init_from}: tensors {wrong} have no counterpart in this run's actor")
+    missing = [k for k in own if k not in exported and not k.startswith("distribution")]
+    if missing:
+        raise ValueError(f"--init-from {cfg.init_from}: the file lacks the actor's {missing}")
+    actor.load_state_dict({k: v.to(own[k].device) for k, v in exported.items()}, strict=False)
 
 
 def _comparable(cfg: TrainConfig) -> dict:
