@@ -233,3 +233,14 @@ def test_rendering_escapes_every_text_cell():
     assert "\\[bold red\\]x\\[/\\]\\\\x1b\\[31m\\|\\`\\<b\\>\\\\x0a" in row
     assert "\x1b" not in md and "<b>" not in md
     assert leaderboard.clean("\x9b\u202e\t") == "\\x9b\\u202e\\x09"  # C1, bidi override, tab
+
+
+def test_train_init_from_a_missing_or_mismatched_policy_is_one_clear_error(tmp_path):
+    """`shieldbench train --init-from`: a file that is not there, or an agent of another scene, is refused before
+    a run folder exists."""
+    out = tmp_path / "run"
+    base = ["train", "--scene", "one_iiwa", "--worlds", "2", "--iterations", "1", "--out", str(out)]
+    _invoke([*base, "--init-from", str(tmp_path / "missing.pt")], tmp_path, "no such file")
+    other = Path(__file__).resolve().parents[1] / "results/policies/two_iiwas-alternating-braking-s0/policy.pt"
+    _invoke([*base, "--init-from", str(other)], tmp_path, "trained on scene 'two_iiwas', this run has 'one_iiwa'")
+    assert not out.exists()

@@ -71,6 +71,8 @@ def train_cmd(
     save_every: int = typer.Option(25, min=1, help="iterations between checkpoints"),
     out: Path = typer.Option(None, help="the run directory (default runs/<scene>-<targets>-<shield>-s<seed>)"),
     resume: bool = typer.Option(False, help="continue the run in --out from its latest checkpoint"),
+    init_from: Path = typer.Option(None, help="start the actor from this policy file (results/policies/<name>/"
+                                              "policy.pt); critic, optimiser and noise afresh"),
 ):
     """Train a PPO task agent (rsl-rl's OnPolicyRunner) behind a shield: TensorBoard logs, checkpoints, resume,
     and the exported policy RUN/policy.pt (use it as --policy ppo:RUN/policy.pt)."""
@@ -81,7 +83,8 @@ def train_cmd(
                       backup_observation)
     try:
         cfg = TrainConfig(env=env, iterations=iterations, steps_per_iteration=steps_per_iteration,
-                          learning_rate=learning_rate, entropy_coef=entropy_coef, save_every=save_every)
+                          learning_rate=learning_rate, entropy_coef=entropy_coef, save_every=save_every,
+                          init_from="" if init_from is None else str(init_from))
     except ValueError as err:
         fail(str(err))
     out = out or Path("runs") / f"{scene}-{targets if task == 'reach' else task}-{shield}-s{seed}"
