@@ -174,6 +174,14 @@ def test_init_from_starts_the_actor_from_a_policy_file_and_counts_on_from_its_en
                            init_from=str(first.policy))
     with pytest.raises(ValueError, match="task"):
         train(velocity, tmp_path / "refused")
+    # the same scene, task and targets with other observations (the relative backup observation) are refused once
+    # the environment exists, and the folder made for the run goes again
+    relative = TrainConfig(env=EnvConfig(scene="ball", task="backup", shield="kinematic", num_worlds=2,
+                                         episode_seconds=0.5, judge_samples=1, backup_observation="relative"),
+                           init_from=str(REPO / "results/policies/ball-backup-s0/policy.pt"), iterations=1)
+    with pytest.raises(ValueError, match="observation blocks"):
+        train(relative, tmp_path / "refused")
+    assert not (tmp_path / "refused").exists()
 
 
 # the robots' policies (the trained human's own, human-reach-*, drives the human: tests/test_human_reach.py)

@@ -20,6 +20,7 @@ import dataclasses
 import datetime
 import json
 import random
+import shutil
 import time
 from pathlib import Path
 
@@ -140,7 +141,12 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
     steps_before = int(before.get("env_steps", 0))
     wall_before = float(before.get("wall_clock_s", 0.0))
     if checkpoint is None and before:
-        _load_actor(runner.alg.get_policy(), cfg, env.observation_layout)
+        try:
+            _load_actor(runner.alg.get_policy(), cfg, env.observation_layout)
+        except ValueError:  # another observation layout: the folder made for this fresh run goes again
+            log.close()
+            shutil.rmtree(run_dir, ignore_errors=True)
+            raise
     if checkpoint is not None:
         infos = runner.load(str(checkpoint), map_location=venv.device)
         exact = infos.get("env") is not None
