@@ -242,5 +242,6 @@ def test_train_init_from_a_missing_or_mismatched_policy_is_one_clear_error(tmp_p
     base = ["train", "--scene", "one_iiwa", "--worlds", "2", "--iterations", "1", "--out", str(out)]
     _invoke([*base, "--init-from", str(tmp_path / "missing.pt")], tmp_path, "no such file")
     other = Path(__file__).resolve().parents[1] / "results/policies/two_iiwas-alternating-braking-s0/policy.pt"
-    _invoke([*base, "--init-from", str(other)], tmp_path, "trained on scene 'two_iiwas', this run has 'one_iiwa'")
+    _invoke([*base, "--init-from", str(other)], tmp_path,
+            "trained on scene 'two_iiwas', but the environment has 'one_iiwa'")
     assert not out.exists()

@@ -130,7 +130,7 @@ def test_init_from_starts_the_actor_from_a_policy_file_and_counts_on_from_its_en
 
     from benchmark import thesis
     from benchmark.agents.ppo import file_digest
-    from benchmark.training.trainer import _load_actor
+    from benchmark.training.trainer import copy_actor
 
     first = train(_reach(iterations=2, entropy_coef=0.5), tmp_path / "first")
     module, meta = policy_file.load(first.policy)
@@ -145,7 +145,7 @@ def test_init_from_starts_the_actor_from_a_policy_file_and_counts_on_from_its_en
     actor.eval()
     with torch.inference_mode():
         assert not torch.allclose(module(obs), actor(td))  # a fresh actor acts otherwise
-    _load_actor(actor, cfg, env.observation_layout)
+    copy_actor(actor, module, "--init-from")
     with torch.inference_mode():
         torch.testing.assert_close(module(obs), actor(td), rtol=0, atol=0)
     # the run: on from the first run's 2 x 8 x 16 env steps and its wall-clock, the policy named in its provenance
@@ -162,7 +162,8 @@ def test_init_from_starts_the_actor_from_a_policy_file_and_counts_on_from_its_en
     assert summary["env_steps"] == 4 * 128 and summary["init_from"]["sha1"] == started["sha1"]
     # refused before a run folder exists: another scene, other widths, a file that is no policy
     for bad, match in ((dict(env=EnvConfig(scene="two_iiwas", shield="kinematic", num_worlds=16, seed=5)),
-                        "trained on scene 'one_iiwa'"), (dict(hidden=(64, 64)), "hidden widths")):
+                        "trained on scene 'one_iiwa', but the environment has 'two_iiwas'"),
+                       (dict(hidden=(64, 64)), "hidden widths")):
         with pytest.raises(ValueError, match=match):
             train(TrainConfig(**(dict(env=cfg.env, init_from=cfg.init_from, iterations=1) | bad)),
                   tmp_path / "refused")
@@ -174,8 +175,7 @@ def test_init_from_starts_the_actor_from_a_policy_file_and_counts_on_from_its_en
                            init_from=str(first.policy))
     with pytest.raises(ValueError, match="task"):
         train(velocity, tmp_path / "refused")
-    # the same scene, task and targets with other observations (the relative backup observation) are refused once
-    # the environment exists, and the folder made for the run goes again
+    # the same scene, task and targets with other observations (the relative backup observation) are refused too
     relative = TrainConfig(env=EnvConfig(scene="ball", task="backup", shield="kinematic", num_worlds=2,
                                          episode_seconds=0.5, judge_samples=1, backup_observation="relative"),
                            init_from=str(REPO / "results/policies/ball-backup-s0/policy.pt"), iterations=1)

@@ -20,7 +20,6 @@ import dataclasses
 import datetime
 import json
 import random
-import shutil
 import time
 from pathlib import Path
 
@@ -99,6 +98,7 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
     run_dir = Path(run_dir)
     config_path = run_dir / "config.json"
     checkpoint = None
+    initial = None  # --init-from of a fresh run: (TorchScript actor, its header)
     if resume:
         if not config_path.is_file():
             raise ValueError(f"--resume: {run_dir} holds no training run (no config.json)")
@@ -122,13 +122,17 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
         if config_path.exists():
             raise ValueError(f"{run_dir} already holds a training run: --resume it or choose a new --out")
         provenance = _provenance(cfg)
-        if cfg.init_from:  # checked before anything is written: a wrong file costs no run folder
-            provenance["init_from"] = initial_policy(cfg)
-        run_dir.mkdir(parents=True, exist_ok=True)
-        _write_json(config_path, {"config": cfg.to_dict(), "provenance": provenance})
+        if cfg.init_from:
+            initial = policy_file.load(Path(cfg.init_from))
+            provenance["init_from"] = initial_policy(cfg, initial[1])
 
     _seed_everything(cfg.env.seed)
     env = make_env(cfg.env)
+    if not resume:  # the run folder is written only once the run can start: a wrong --init-from leaves none
+        if initial is not None:
+            policy_file.check_layout(initial[1], env.observation_layout, f"--init-from {cfg.init_from}")
+        run_dir.mkdir(parents=True, exist_ok=True)
+        _write_json(config_path, {"config": cfg.to_dict(), "provenance": provenance})
     env.keep_finished = False
     venv = RslVecEnv(env)
     _Runner = runner_class()
@@ -140,13 +144,8 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
     before = provenance.get("init_from") or {}
     steps_before = int(before.get("env_steps", 0))
     wall_before = float(before.get("wall_clock_s", 0.0))
-    if checkpoint is None and before:
-        try:
-            _load_actor(runner.alg.get_policy(), cfg, env.observation_layout)
-        except ValueError:  # another observation layout: the folder made for this fresh run goes again
-            log.close()
-            shutil.rmtree(run_dir, ignore_errors=True)
-            raise
+    if initial is not None:
+        copy_actor(runner.alg.get_policy(), initial[0], f"--init-from {cfg.init_from}")
     if checkpoint is not None:
         infos = runner.load(str(checkpoint), map_location=venv.device)
         exact = infos.get("env") is not None
@@ -230,44 +229,35 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
                        env_steps=last["env_steps"], wall_clock_s=last["wall_clock_s"], last=last)
 
 
-def initial_policy(cfg: TrainConfig) -> dict:
-    """What `cfg.init_from` names (a policy file: benchmark.training.policy_file), checked against `cfg` before a
-    run starts from it: the same actor widths and the same scene, task and targets (the observation layout is
-    compared once the environment exists, `_load_actor`). Its env steps and wall-clock, so that the new run counts
-    on from them, and its SHA-1, so that the run says exactly which weights it began with."""
+def initial_policy(cfg: TrainConfig, meta: dict) -> dict:
+    """What `cfg.init_from` names (a policy file whose header is `meta`: benchmark.training.policy_file), checked
+    against `cfg`: the same actor widths (scene, task, targets and the observation layout are compared with the
+    environment's, policy_file.check_layout). Its env steps and wall-clock, so that the new run counts on from them,
+    and its SHA-1, so that the run says exactly which weights it began with."""
     from benchmark.agents.ppo import file_digest
-    from benchmark.training import policy_file
 
     path = Path(cfg.init_from)
-    _, meta = policy_file.load(path)
     theirs = meta.get("train", {})
     if tuple(theirs.get("hidden", ())) != tuple(cfg.hidden):
         raise ValueError(f"--init-from {path}: its actor has hidden widths {theirs.get('hidden')}, this run "
                          f"{list(cfg.hidden)}")
-    for key in ("scene", "task", "targets"):
-        if meta["env"].get(key) != getattr(cfg.env, key):
-            raise ValueError(f"--init-from {path}: trained on {key} {meta['env'].get(key)!r}, this run has "
-                             f"{getattr(cfg.env, key)!r}")
     return {"policy": str(path), "sha1": file_digest(path), "iterations": int(meta["iterations"]),
             "env_steps": int(meta["env_steps"]), "wall_clock_s": float(meta["wall_clock_s"]),
             "device": meta["provenance"]["device"], "shield": meta["env"]["shield"]}
 
 
-def _load_actor(actor, cfg: TrainConfig, layout: dict) -> None:
-    """Copy the exported actor of `cfg.init_from` (observation normaliser and MLP) into rsl-rl's actor; its action
-    noise keeps the run's init_std. Every exported tensor must land on one of the same name and shape."""
-    from benchmark.training import policy_file
-
-    module, meta = policy_file.load(Path(cfg.init_from))
-    policy_file.check_layout(meta, layout, f"--init-from {cfg.init_from}")
-    exported = module.state_dict()
+def copy_actor(actor, exported_module, where: str) -> None:
+    """Copy an exported actor (policy_file's TorchScript module: observation normaliser and MLP) into rsl-rl's
+    actor; the action noise keeps the run's init_std. Every exported tensor must land on one of the same name and
+    shape, and every tensor of the actor but its noise must be given."""
+    exported = exported_module.state_dict()
     own = actor.state_dict()
     wrong = [k for k, v in exported.items() if k not in own or own[k].shape != v.shape]
     if wrong:
-        raise ValueError(f"--init-from {cfg.init_from}: tensors {wrong} have no counterpart in this run's actor")
+        raise ValueError(f"{where}: tensors {wrong} have no counterpart in this run's actor")
     missing = [k for k in own if k not in exported and not k.startswith("distribution")]
     if missing:
-        raise ValueError(f"--init-from {cfg.init_from}: the file lacks the actor's {missing}")
+        raise ValueError(f"{where}: the file lacks the actor's {missing}")
     actor.load_state_dict({k: v.to(own[k].device) for k, v in exported.items()}, strict=False)
 
 
