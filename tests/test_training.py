@@ -153,6 +153,10 @@ def test_init_from_starts_the_actor_from_a_policy_file_and_counts_on_from_its_en
     records = json.loads((tmp_path / "second" / "progress.json").read_text())
     assert [r["env_steps"] for r in records] == [3 * 128, 4 * 128] and second.env_steps == 4 * 128
     assert records[0]["wall_clock_s"] > meta["wall_clock_s"]
+    # the rate is this process's: its 128 env steps per iteration over its own time, not over the history's
+    for r, done in zip(records, (1, 2)):
+        own = r["wall_clock_s"] - meta["wall_clock_s"]
+        assert r["steps_per_second"] == pytest.approx(done * 128 / own, rel=0.01)
     _, second_meta = policy_file.load(second.policy)
     started = second_meta["provenance"]["init_from"]
     assert started["sha1"] == file_digest(first.policy) and started["env_steps"] == 2 * 128

@@ -114,7 +114,7 @@ def main(argv=None):
         extra += f" std {r['action_std']:.2f}" if r.get("action_std") is not None else ""
         extra += "".join(f" {k.removeprefix('reward/')} {v:.3f}" for k, v in r.items() if k.startswith("reward/"))
         print(f"it {done}/{total} steps {r['env_steps']:.3e} wall {r['wall_clock_s']:.0f} s "
-              f"{r['env_steps'] / max(r['wall_clock_s'], 1e-9):.3e} steps/s reward {r['mean_reward']:+.5f}{extra}",
+              f"{r['steps_per_second']:.3e} steps/s reward {r['mean_reward']:+.5f}{extra}",
               file=sys.stderr, flush=True)
 
     result = train(cfg, args.out, resume=args.resume, progress=progress,
