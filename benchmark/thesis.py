@@ -70,15 +70,16 @@ TABLE_4_3 = (
 class Ablation:
     """A row of Table 4.4 or 4.5: an agent (a committed policy's folder under results/policies/, "random", or None
     while it is not trained yet: `needs` says what training it takes) evaluated with a shield, and the thesis'
-    figures: target points/s, episodes with collision (%), and the table's third column (%; None for "-")."""
+    figures: target points/s, episodes with collision (%), and the table's third column (%); None for "-" (a row
+    of ours that the thesis has not)."""
 
     label: str
     scene: str
     targets: str
     agent: str | None
     shield: str
-    thesis_targets: float
-    thesis_collisions_pct: float
+    thesis_targets: float | None
+    thesis_collisions_pct: float | None
     thesis_third_pct: float | None
     shield_options: tuple = ()  # ((field, value), ...) of the shield's config
     env_options: tuple = ()  # ((field, value), ...) of EnvConfig
@@ -124,6 +125,12 @@ TABLE_4_5 = (  # torque limits reduced by 40 %, judged on the setpoints' inverse
     Ablation("two iiwas, alternating: trained considering collisions, evaluated with the torque check", "two_iiwas",
              "alternating", "two_iiwas-alternating-braking-s0", "braking", 0.77, 0.0, 0.0,
              shield_options=_TORQUE_CHECK_60, env_options=_TORQUE_60),
+    # ours, not in the thesis: the agents above are vetoed in most decisions by the torque check they never met in
+    # training; an agent trained behind it shows what the check itself costs
+    Ablation("ours: one iiwa trained and evaluated with the torque check", "one_iiwa", "single",
+             "one_iiwa-single-braking-torque0.6-s0", "braking", None, None, None, shield_options=_TORQUE_CHECK_60,
+             env_options=_TORQUE_60, needs="an agent trained behind the torque check at 0.6 tau_max "
+             "(`--shield-option torque_check=true --shield-option torque_scale=0.6`)"),
 )
 
 
@@ -338,12 +345,13 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
              "thesis / ours | agent (ours) |",
              "| --- | --- | --- | --- | --- |"]
     pct = lambda x: "-" if x is None else f"{x:.1f} %"  # noqa: E731
+    rate = lambda x: "-" if x is None else f"{x:.2f}"  # noqa: E731
     for e in results:
         row, ours = e["row"], e["ours"]
         if ours is None:
             missing = f"{row.needs} (`results/policies/{row.agent}/`)" if row.needs else \
                 f"no policy in results/policies/{row.agent}/"
-            lines.append(f"| {row.label} | {row.thesis_targets:.2f} / - | {pct(row.thesis_collisions_pct)} / - | "
+            lines.append(f"| {row.label} | {rate(row.thesis_targets)} / - | {pct(row.thesis_collisions_pct)} / - | "
                          f"{pct(row.thesis_third_pct)} / - | not trained yet: {missing} |")
             continue
         mine = ours[column]
@@ -351,7 +359,7 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
         if row.shield == "kinematic" and column == "adjustment_rate":
             mine = "-"  # nothing to adjust without a collision check
         agent = row.agent if row.agent == "random" else f"`{row.agent}`"
-        lines.append(f"| {row.label} | {row.thesis_targets:.2f} / {ours['targets_per_second']:.2f} | "
+        lines.append(f"| {row.label} | {rate(row.thesis_targets)} / {ours['targets_per_second']:.2f} | "
                      f"{pct(row.thesis_collisions_pct)} / {100 * ours['collision_any']:.1f} % | "
                      f"{pct(row.thesis_third_pct)} / {mine} | {agent} |")
     return "\n".join(lines) + "\n"

@@ -244,6 +244,12 @@ def test_ablation_tables_evaluate_committed_agents_and_name_what_is_missing(tmp_
     row = missing[0]["ours"]
     assert row["policy"] == "random" and row["episodes"] == 4 and row["shield"] == "kinematic"
     assert "| random agent, no collision avoidance | 0.01 / " in text
+    # Table 4.5's row of ours has no thesis figures: dashes, not numbers, and the training it needs
+    torque = thesis.markdown("4.5", thesis.evaluate("4.5", tmp_path, root=tmp_path / "no_policies"))
+    assert ("| ours: one iiwa trained and evaluated with the torque check | - / - | - / - | - / - | not trained yet: "
+            "an agent trained behind the torque check") in torque
+    assert torque.count("not trained yet") == 5 and "| one iiwa: trained considering collisions, evaluated " \
+        "with the torque check | 1.03 / - | 0.0 % / - | 0.0 % / - |" in torque
 
 
 def test_torque_limit_scale_scales_the_judge_and_keeps_old_hashes():
