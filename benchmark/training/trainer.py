@@ -199,7 +199,7 @@ def train(cfg: TrainConfig | None, run_dir: Path, resume: bool = False, progress
                   # this process's rate: env_steps / wall_clock_s would average in a resumed or --init-from run's
                   # history (another machine's, perhaps)
                   "steps_per_second": (it + 1 - done_before) * cfg.env_steps_per_iteration
-                  / max(time.perf_counter() - started, 1e-9),
+                  / max(wall - wall_before, 1e-9),
                   "mean_reward": venv.pop_mean_reward(), "episodes_ended": venv.episodes_ended,
                   # the actor's noise (mean std): with actions clipped to [-1, 1] it can grow unchecked (max_std)
                   "action_std": stats_dict.get("Model/mean_policy_std"),
