@@ -334,7 +334,8 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
             "4.5": "torque limits reduced by 40 %; the agents of Table 4.3 (trained with the collision check only) "
                    "evaluated without and with the torque check (`torque_check=true, torque_scale=0.6`); ours judge "
                    "the torques the setpoints need (inverse dynamics at the judge's 24 poses per step) against "
-                   "0.6 tau_max"}[table]
+                   "0.6 tau_max; the row \"ours: ...\" is not in the thesis: an agent trained behind the torque "
+                   "check"}[table]
     lines = [f"# Thesis Table {table} beside shieldbench", "",
              f"Thesis: Table {table} ({what}; 900 episodes of 8 s). Ours: 900 episodes of 8 s, judged at 24 poses per "
              "step, kinematic fidelity (the setpoints) except the rows on actual values (dynamic fidelity: the robot "
