@@ -22,7 +22,7 @@ import unicodedata
 
 import numpy as np
 
-from benchmark.runner import METRICS, Rows
+from benchmark.runner import METRICS, UNRECORDED, Rows, changed_input_files
 from benchmark.version import BENCHMARK_VERSION
 
 EVENT_RATES = ("collision_self", "collision_static", "collision_moving", "collision_any", "torque_violation")
@@ -93,13 +93,20 @@ def shield_label(entry: dict) -> str:
 def aggregate(rows: list[dict]) -> Rows:
     """Per configuration (scene, task, targets, shield, policy and the rest of the config hash) of this benchmark
     version: each metric's estimate and 95 % interval (see the module's docstring). Rows of other benchmark versions
-    are left out and counted in the result's `left_out` (with those `rows` left out already, if a `runner.Rows`).
+    are left out and counted in the result's `left_out` (with those `rows` left out already, if a `runner.Rows`),
+    and so are rows whose input files (trained policy, backup policy, risk network, trained human) hold other bytes
+    now than when they were measured, counted in `changed` by the file's role.
     A seed twice in one configuration is a ValueError: a seed counts once."""
     left_out = dict(getattr(rows, "left_out", {}))
+    changed = dict(getattr(rows, "changed", {}))
     groups: dict[tuple, list] = {}
     for r in rows:
         if r["benchmark_version"] != BENCHMARK_VERSION:
             left_out[r["benchmark_version"]] = left_out.get(r["benchmark_version"], 0) + 1
+            continue
+        stale = changed_input_files(r.get("input_files", UNRECORDED))
+        if stale:  # measured with weights the file no longer holds: it would speak for the new ones
+            changed[stale[0]] = changed.get(stale[0], 0) + 1
             continue
         groups.setdefault((r["scene"], r["task"], r["targets"], r["shield"], r["policy"], r["config_hash"]),
                           []).append(r)
@@ -124,7 +131,7 @@ def aggregate(rows: list[dict]) -> Rows:
             entry[m] = pick(values) if values else math.nan
             entry[m + "_ci"], entry[m + "_interval"] = None, f"{pick.__name__} over {len(values)} rows"
         table.append(entry)
-    return Rows(table, left_out)
+    return Rows(table, left_out, changed)
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -178,7 +185,8 @@ def _cm(entry: dict, key: str) -> dict:
 def footer(table) -> str:
     """What the intervals are, and which rows were left out (if any)."""
     note = getattr(table, "note", None)
-    return f"Benchmark version {BENCHMARK_VERSION}. {INTERVALS}" + ("" if note is None else f"\n{note}.")
+    return f"Benchmark version {BENCHMARK_VERSION}. {INTERVALS}" + "".join(f"\n{line}." for line in
+                                                                           (note or "").splitlines())
 
 
 def _cells(e: dict, sep: str = " ") -> list[str]:

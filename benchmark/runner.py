@@ -47,7 +47,9 @@ FIELDS = ("scene", "task", "targets", "shield", "shield_config", "policy", "seed
           "adjustment_rate", "collision_self", "collision_static",
           "collision_moving", "collision_any", "torque_violation", "torque_saturation", "kinematic_violation_rate",
           "time_until_collision", "real_time_ratio", "qp_infeasible", "version", "benchmark_version", "commit",
-          "device", "config_hash", "date")
+          "device", "config_hash", "input_files", "date")
+# the columns of results files written before the input_files column existed (read as "unrecorded")
+FIELDS_BEFORE_INPUT_FILES = tuple(f for f in FIELDS if f != "input_files")
 METRICS = ("targets_per_second", "closest_distance", "closest_distance_min", "closest_self", "closest_static",
            "closest_moving", "tracking_deviation",
            "adjustment_rate", "collision_self", "collision_static", "collision_moving", "collision_any",
@@ -97,6 +99,79 @@ class RunConfig:
 
             identity["policy_file_sha1"] = file_digest(policy_path(self.policy))
         return hashlib.sha1(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:12]
+
+    def input_files(self) -> dict:
+        """The files besides the code that decide this row's metrics, by role: the trained task policy ("policy")
+        and the environment's (`EnvConfig.input_files`: backup policy, risk network, trained human)."""
+        from benchmark.agents.ppo import policy_path
+
+        path = policy_path(self.policy)
+        return ({} if path is None else {"policy": path}) | self.env.input_files()
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Input files: which weights a row was measured with (its input_files column)
+# ----------------------------------------------------------------------------------------------------------------
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+UNRECORDED = "unrecorded"  # a row stored before the column existed, whose files could not be proven (see below)
+_INPUT_PATH = r"[0-9A-Za-z._/+-]{1,300}"
+_INPUT = rf"[a-z]+={_INPUT_PATH}@[0-9a-f]{{40}}"
+_INPUT_FILES = re.compile(rf"-|{UNRECORDED}|{_INPUT}(?:;{_INPUT})*")
+
+
+def _stored_path(path: Path) -> str:
+    """A file's path as a row stores it: relative to the repository where it lies inside it (so that a clone
+    elsewhere checks the same file), else absolute."""
+    path = Path(path).resolve()
+    return str(path.relative_to(REPOSITORY)) if path.is_relative_to(REPOSITORY) else str(path)
+
+
+def input_files_text(files: dict, digests: dict | None = None) -> str:
+    """role=path@sha1;... (sorted by role) of the files `files` {role: path}, with the digests of the files as they
+    are now or, per role, `digests`' (benchmark.results_upgrade: an older version proven); "-" for none."""
+    from benchmark.agents.ppo import file_digest
+
+    digests = digests or {}
+    return ";".join(f"{role}={_stored_path(p)}@{digests.get(role) or file_digest(p)}"
+                    for role, p in sorted(files.items())) or "-"
+
+
+def parse_input_files(text: str) -> dict | None:
+    """{role: (path, sha1)} of an input_files value; None where it is unrecorded."""
+    if text == UNRECORDED:
+        return None
+    if text == "-":
+        return {}
+    out = {}
+    for item in text.split(";"):
+        role, rest = item.split("=", 1)
+        path, sha1 = rest.rsplit("@", 1)
+        out[role] = (path, sha1)
+    return out
+
+
+def changed_input_files(text: str) -> list[str]:
+    """The roles of an input_files value whose file is missing now or holds other bytes than when the row was
+    measured (a policy or network trained anew since): such a row no longer describes what the file gives."""
+    files = parse_input_files(text) or {}
+    return [role for role, (path, sha1) in sorted(files.items()) if _current_digest(path) != sha1]
+
+
+def _current_digest(stored: str) -> str | None:
+    path = Path(stored) if Path(stored).is_absolute() else REPOSITORY / stored
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return _digest(str(path), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=256)
+def _digest(path: str, mtime_ns: int, size: int) -> str:  # keyed by the file's state: a file trained anew is reread
+    from benchmark.agents.ppo import file_digest
+
+    return file_digest(Path(path))
 
 
 def provenance() -> dict:
@@ -183,7 +258,8 @@ def run_row(cfg: RunConfig, seed: int, progress=None) -> dict:
         "time_until_collision": mean([e.time_until_collision for e in collided]),
         "real_time_ratio": mean([e.real_time_ratio for e in episodes]),
         "qp_infeasible": getattr(env.shield, "infeasible_total", math.nan),
-        "device": cfg.device, "config_hash": cfg.hash(), "benchmark_version": BENCHMARK_VERSION,
+        "device": cfg.device, "config_hash": cfg.hash(), "input_files": input_files_text(cfg.input_files()),
+        "benchmark_version": BENCHMARK_VERSION,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
     return row | provenance()
@@ -305,6 +381,8 @@ def _parsers() -> dict:
         "commit": _pattern(_COMMIT, "a git commit (hex) or unknown"),
         "device": _pattern(_DEVICE, "a Warp device (cpu, cuda, cuda:N)"),
         "config_hash": _pattern(_HASH, "12 hex digits"), "date": _date,
+        "input_files": _pattern(_INPUT_FILES, "-, unrecorded or role=path@sha1;... (the files a row was measured "
+                                              "with)"),
     }
 
 
@@ -352,7 +430,8 @@ def _read(path: Path) -> list[tuple[dict, dict]]:
     reader = csv.reader(io.StringIO(text, newline=""), strict=True)
     try:
         header = next(reader)
-        if header != list(FIELDS):
+        before_input_files = header == list(FIELDS_BEFORE_INPUT_FILES)  # read on, the column unrecorded
+        if header != list(FIELDS) and not before_input_files:
             if {"scene", "seed", "config_hash"} <= set(header):
                 older = "an older shieldbench (benchmark version 1)" if "benchmark_version" not in header \
                     else "another shieldbench version"
@@ -363,9 +442,11 @@ def _read(path: Path) -> list[tuple[dict, dict]]:
         start = reader.line_num + 1
         for values in reader:
             where = f"{path}, line {start}"
-            if len(values) != len(FIELDS):
-                raise ValueError(f"{where}: wrong number of fields ({len(values)}, expected {len(FIELDS)})")
-            raw = dict(zip(FIELDS, values))
+            if len(values) != len(header):
+                raise ValueError(f"{where}: wrong number of fields ({len(values)}, expected {len(header)})")
+            raw = dict(zip(header, values))
+            if before_input_files:
+                raw["input_files"] = UNRECORDED
             row = _parse_row(raw, where)
             key = row_key(row)
             if key in seen:
@@ -507,6 +588,10 @@ def run(cfg: RunConfig, seeds, out_dir: Path, resume: bool = True, progress=None
     every seed is run and its row replaces the file's row of the same key. Seeds must be distinct."""
     seeds = check_seeds(seeds)
     path = Path(out_dir) / f"{cfg.scene}.csv"
+    files = input_files_text(cfg.input_files())  # a path the column cannot hold: refused before anything runs
+    if not _INPUT_FILES.fullmatch(files):
+        raise ValueError(f"input files {files!r}: a path of letters, digits and ._/+- only (the results store's "
+                         f"input_files column)")
     rows = []
     for seed in seeds:
         key = (cfg.hash(), BENCHMARK_VERSION, seed)
@@ -525,21 +610,31 @@ def run(cfg: RunConfig, seeds, out_dir: Path, resume: bool = True, progress=None
 
 
 class Rows(list):
-    """Rows of this benchmark version; `left_out`: {other benchmark version: number of rows} not included."""
+    """Rows of this benchmark version; `left_out`: {other benchmark version: number of rows} not included;
+    `changed`: {role of an input file: number of rows} left out because that file changed since they were measured
+    (leaderboard.aggregate)."""
 
-    def __init__(self, rows=(), left_out: dict | None = None):
+    def __init__(self, rows=(), left_out: dict | None = None, changed: dict | None = None):
         super().__init__(rows)
         self.left_out = dict(left_out or {})
+        self.changed = dict(changed or {})
 
     @property
     def note(self) -> str | None:
-        """One line saying which rows were left out, or None."""
-        if not self.left_out:
-            return None
-        parts = ", ".join(f"{n} of version {v}" for v, n in sorted(self.left_out.items()))
-        total = sum(self.left_out.values())
-        return (f"left out {total} row{'s' if total != 1 else ''} of other benchmark versions ({parts}); this "
-                f"shieldbench is benchmark version {BENCHMARK_VERSION}: rerun those configurations to include them")
+        """A line per reason saying which rows were left out, or None."""
+        lines = []
+        if self.left_out:
+            parts = ", ".join(f"{n} of version {v}" for v, n in sorted(self.left_out.items()))
+            total = sum(self.left_out.values())
+            lines.append(f"left out {total} row{'s' if total != 1 else ''} of other benchmark versions ({parts}); "
+                         f"this shieldbench is benchmark version {BENCHMARK_VERSION}: rerun those configurations to "
+                         f"include them")
+        if self.changed:
+            parts = ", ".join(f"{n} by their {role} file" for role, n in sorted(self.changed.items()))
+            total = sum(self.changed.values())
+            lines.append(f"left out {total} row{'s' if total != 1 else ''} measured with files that have changed "
+                         f"since ({parts}: trained anew or gone; column input_files): rerun those configurations")
+        return "\n".join(lines) or None
 
 
 def load_all(out_dir: Path, scene: str | None = None) -> Rows:

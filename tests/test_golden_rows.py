@@ -19,7 +19,7 @@ from benchmark import runner
 GOLDEN = Path(__file__).parent / "data" / "golden_rows.json"
 SEED = 5
 BASE = dict(episodes=6, worlds=3, episode_seconds=2.0)
-SKIP = ("real_time_ratio", "version", "commit", "date", "config_hash", "device", "benchmark_version")
+SKIP = ("real_time_ratio", "version", "commit", "date", "config_hash", "input_files", "device", "benchmark_version")
 # In the human scene distances (m) may differ by float32 rounding from CPU to CPU: its human is a torch network
 # whose CPU kernels round differently on another processor (an AMD EPYC gave the moving obstacles' closest
 # distances 1e-8 to 6e-8 m off the rows recorded on an Intel Xeon, everything else equal). A micrometre still

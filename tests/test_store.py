@@ -392,3 +392,99 @@ def test_an_invalid_row_is_never_written(tmp_path):
         with pytest.raises(ValueError, match=f"new row, field {key}"):
             runner.write_row_atomically(tmp_path / "one_iiwa.csv", row | {key: value})
     assert snapshot(tmp_path) == {}
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Input files: a row names the weights it was measured with; the leaderboard leaves out rows whose files changed
+# ----------------------------------------------------------------------------------------------------------------
+
+AGENT = REPO / "results" / "policies" / "one_iiwa-single-braking-s0" / "policy.pt"
+
+
+@pytest.fixture(scope="module")
+def agent_rows(tmp_path_factory):
+    """A copy of a committed agent outside the repository and a results folder with a row of it and a row of the
+    random agent."""
+    root = tmp_path_factory.mktemp("agent")
+    agent = root / "agent.pt"
+    agent.write_bytes(AGENT.read_bytes())
+    out = root / "out"
+    runner.run(_cfg(policy=f"ppo:{agent}"), [0], out)
+    runner.run(_cfg(), [0], out)
+    return agent, out
+
+
+def test_rows_record_their_input_files(agent_rows):
+    import hashlib
+
+    agent, out = agent_rows
+    rows = {r["policy"]: r for r in runner.read_rows(out / "one_iiwa.csv")}
+    assert rows["random"]["input_files"] == "-"
+    digest = hashlib.sha1(agent.read_bytes()).hexdigest()
+    assert rows[f"ppo:{agent}"]["input_files"] == f"policy={agent.resolve()}@{digest}"
+    assert runner.parse_input_files(rows[f"ppo:{agent}"]["input_files"]) == {"policy": (str(agent.resolve()),
+                                                                                          digest)}
+    # a file inside the repository is stored relative to it (a clone elsewhere checks its own copy)
+    assert runner.input_files_text({"policy": AGENT}) == \
+        f"policy=results/policies/one_iiwa-single-braking-s0/policy.pt@{hashlib.sha1(AGENT.read_bytes()).hexdigest()}"
+    assert runner.changed_input_files(runner.input_files_text({"policy": AGENT})) == []
+
+
+def test_a_trained_anew_policy_leaves_its_old_rows_out_of_the_leaderboard(agent_rows, tmp_path):
+    agent, out = agent_rows
+    before = leaderboard.aggregate(runner.load_all(out))
+    assert sorted(e["policy"] for e in before) == sorted(["random", f"ppo:{agent}"]) and not before.changed
+    original = agent.read_bytes()
+    try:
+        agent.write_bytes(original + b"\0")  # other weights under the same name
+        after = leaderboard.aggregate(runner.load_all(out))
+        assert [e["policy"] for e in after] == ["random"] and after.changed == {"policy": 1}
+        assert "left out 1 row measured with files that have changed since (1 by their policy file" in after.note
+        md = leaderboard.markdown(after)
+        assert "files that have changed since" in md and "agent.pt" not in md
+        agent.unlink()  # gone: left out too
+        assert leaderboard.aggregate(runner.load_all(out)).changed == {"policy": 1}
+    finally:
+        agent.write_bytes(original)
+    assert len(leaderboard.aggregate(runner.load_all(out))) == 2
+
+
+def test_files_without_the_input_files_column_read_as_unrecorded_and_are_upgraded(agent_rows, tmp_path,
+                                                                                  monkeypatch):
+    from benchmark import results_upgrade
+
+    agent, out = agent_rows
+    text = (out / "one_iiwa.csv").read_text()
+    col = runner.FIELDS.index("input_files")
+    old = "".join(",".join(f for i, f in enumerate(line.split(",")) if i != col) + "\n"
+                  for line in text.splitlines())
+    path = tmp_path / "one_iiwa.csv"
+    path.write_text(old)
+    rows = runner.read_rows(path)
+    assert [r["input_files"] for r in rows] == [runner.UNRECORDED] * 2
+    assert len(leaderboard.aggregate(rows)) == 2  # unrecorded rows stay on the leaderboard
+    # the upgrade proves the trained agent's row by its config hash (the grid holds the tiny config's values)
+    monkeypatch.setattr(results_upgrade, "WORLDS", (1, TINY["worlds"]))
+    monkeypatch.setattr(results_upgrade, "EPISODE_SECONDS", (TINY["episode_seconds"],))
+    broken = path.read_text().splitlines()
+    fields = broken[1].split(",")  # the trained agent's row, under a hash no configuration has, as seed 1
+    assert fields[runner.FIELDS_BEFORE_INPUT_FILES.index("policy")] == f"ppo:{agent}"
+    fields[runner.FIELDS_BEFORE_INPUT_FILES.index("config_hash")] = "0123456789ab"
+    fields[runner.FIELDS_BEFORE_INPUT_FILES.index("seed")] = "1"
+    path.write_text("\n".join([*broken, ",".join(fields)]) + "\n")
+    assert results_upgrade.main([str(path)]) == 0
+    assert path.read_text().splitlines()[0] == ",".join(runner.FIELDS)
+    got = [r["input_files"] for r in runner.read_rows(path)]
+    want = [r["input_files"] for r in runner.read_rows(out / "one_iiwa.csv")]
+    assert got == [*want, runner.UNRECORDED]
+
+
+def test_a_bad_input_files_value_is_refused(good_csv, tmp_path):
+    lines = good_csv.splitlines()
+    for value in ("policy=a b@00", "policy=x.pt@" + "0" * 39, "unknown", "policy=x.pt"):
+        fields = lines[1].split(",")
+        fields[runner.FIELDS.index("input_files")] = value
+        path = tmp_path / "one_iiwa.csv"
+        path.write_text("\n".join([lines[0], ",".join(fields)]) + "\n")
+        with pytest.raises(ValueError, match="field input_files: expected -, unrecorded or role=path@sha1"):
+            runner.read_rows(path)

@@ -154,24 +154,43 @@ class EnvConfig:
             d["human_policy"] = "scripted"  # no human in the scene: the field changes nothing, the hash stays
         d["shield_config"] = dataclasses.asdict(self.resolved_shield_config)
         if self.shield in ("learned_backup", "risk"):  # the files decide the results: their digests, not names
-            from pathlib import Path
-
-            from benchmark.agents.backup import default_policy
             from benchmark.agents.ppo import file_digest
 
             sc = d["shield_config"]
             if sc.get("rollout") == "loop":  # the learned backup's rollout as every stored row ran it (the default)
                 sc.pop("rollout")
-            path = Path(sc["policy"]) if sc["policy"] else default_policy(self.scene)
-            sc["policy_sha1"] = file_digest(path) if path.is_file() else None
+            files = self.input_files()
+            sc["policy_sha1"] = file_digest(files["backup"]) if files["backup"].is_file() else None
+            if self.shield == "risk":
+                sc["network_sha1"] = file_digest(files["network"]) if files["network"].is_file() else None
+        return d
+
+    def input_files(self) -> dict:
+        """The files besides the code that decide this environment's results, by role: the learned backup's
+        policy ("backup": shields learned_backup and risk), the risk network ("network": shield risk) and the
+        trained human's policy ("human": a scene with a human moved by it). The shields' two are in `identity`
+        (so in the config hash) by their digests; the human's is not (rows stored before it was trained anew keep
+        their hashes), so the results store records every one's digest beside the hash (runner's input_files
+        column) and the leaderboard leaves out rows whose files have changed since."""
+        from pathlib import Path
+
+        files = {}
+        if self.shield in ("learned_backup", "risk"):
+            from benchmark.agents.backup import default_policy
+
+            sc = self.resolved_shield_config
+            files["backup"] = Path(sc.policy) if sc.policy else default_policy(self.scene)
             if self.shield == "risk":
                 from benchmark.risk import NETWORK_OF
                 from benchmark.risk.network import default_network
 
-                path = Path(sc["network"]) if sc["network"] else \
-                    default_network(self.scene, NETWORK_OF[sc["variant"]])
-                sc["network_sha1"] = file_digest(path) if path.is_file() else None
-        return d
+                files["network"] = Path(sc.network) if sc.network else \
+                    default_network(self.scene, NETWORK_OF[sc.variant])
+        if self.human_policy == "trained" and scene_spec(self.scene).moving == "human":
+            from benchmark.agents.human import TRAINED_POLICY
+
+            files["human"] = TRAINED_POLICY
+        return files
 
     def resume_identity(self) -> dict:
         """What a resumed training must keep: the identity and the seed, but not where the bookkeeping runs (a run
