@@ -212,7 +212,7 @@ def rich_table(table: list[dict], title: str):
     from rich.markup import escape
     from rich.table import Table
 
-    view = Table(title=rich_text(title), caption=rich_text(footer(table)), caption_justify="left",
+    view = Table(title=rich_text(title), caption="\n".join(rich_text(line) for line in footer(table).splitlines()), caption_justify="left",
                  box=box.SIMPLE_HEAD, padding=(0, 0))
     for col in ("scene", "shield", "policy"):
         view.add_column(col, no_wrap=True)

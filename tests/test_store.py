@@ -442,6 +442,12 @@ def test_a_trained_anew_policy_leaves_its_old_rows_out_of_the_leaderboard(agent_
         assert "left out 1 row measured with files that have changed since (1 by their policy file" in after.note
         md = leaderboard.markdown(after)
         assert "files that have changed since" in md and "agent.pt" not in md
+        from rich.console import Console
+
+        console = Console(width=200, record=True)
+        console.print(leaderboard.rich_table(after, "t"))
+        shown = console.export_text()
+        assert "files that have changed since" in shown and "\\x0a" not in shown  # a line of its own, not escaped
         agent.unlink()  # gone: left out too
         assert leaderboard.aggregate(runner.load_all(out)).changed == {"policy": 1}
     finally:
