@@ -1,5 +1,5 @@
-"""Fill the input_files column (benchmark.runner) of results rows stored before it existed, where the files they
-were measured with can be proven to be the files as they are now; every other such row stays "unrecorded".
+"""Fill the input_files column (benchmark.runner) of results rows stored before it existed, where the versions of
+the files they were measured with can be proven; every other such row stays "unrecorded".
 
     python -m benchmark.results_upgrade results/*.csv results/thesis/*.csv [--dry-run]
 
