@@ -13,7 +13,7 @@ A row's proof, per input file (RunConfig.input_files):
 - the trained human's policy is not in the hash: its version at the row's git commit (the `commit` column) is
   recorded (a human trained anew and evaluated before it was committed would escape this; the committed human,
   results/policies/human-reach-s0, has one version in git's history).
-Rows are rewritten under the results store's lock (runner._write_all), nothing else in them changes.
+Rows are rewritten under the results store's lock (runner.rewrite_rows), nothing else in them changes.
 """
 
 from __future__ import annotations
@@ -145,18 +145,18 @@ def main(argv=None) -> int:
     parser.add_argument("--dry-run", action="store_true", help="count what would be filled, write nothing")
     args = parser.parse_args(argv)
     for path in args.paths:
-        with runner.locked(path):
-            existing = runner._read(path)
-            rows, filled, left = [], 0, 0
-            for raw, parsed in existing:
-                if raw["input_files"] == runner.UNRECORDED:
-                    raw = dict(raw, input_files=proven_input_files(parsed))
-                    filled += raw["input_files"] != runner.UNRECORDED
-                    left += raw["input_files"] == runner.UNRECORDED
-                rows.append(raw)
-            if not args.dry_run and existing:
-                runner._write_all(path, rows)
-        print(f"{path}: {filled} rows filled, {left} left unrecorded, {len(rows) - filled - left} had the column")
+        counts = {"filled": 0, "left": 0}
+
+        def fill(raw: dict, parsed: dict) -> dict:
+            if raw["input_files"] != runner.UNRECORDED:
+                return raw
+            text = proven_input_files(parsed)
+            counts["left" if text == runner.UNRECORDED else "filled"] += 1
+            return dict(raw, input_files=text)
+
+        rows = runner.rewrite_rows(path, fill, write=not args.dry_run)
+        print(f"{path}: {counts['filled']} rows filled, {counts['left']} left unrecorded, "
+              f"{len(rows) - counts['filled'] - counts['left']} had the column")
     return 0
 
 

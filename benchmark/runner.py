@@ -544,6 +544,22 @@ def _write_all(path: Path, rows: list):
         os.close(dir_fd)
 
 
+def rewrite_rows(path: Path, edit, write: bool = True) -> list[dict]:
+    """Each row of the results CSV `path` replaced by `edit(raw, parsed)` (the row as written, the row parsed; it
+    returns the row as text, e.g. with a column filled), under `locked(path)`; the file written atomically as
+    `write_row_atomically` writes (not where `write` is False) and every new row validated first. Returns the new
+    rows."""
+    path = Path(path)
+    with locked(path):
+        existing = _read(path)
+        rows = [edit(raw, parsed) for raw, parsed in existing]
+        for k, row in enumerate(rows):
+            _parse_row(row, f"{path}, row {k + 1} as rewritten")
+        if write and existing:
+            _write_all(path, rows)
+    return rows
+
+
 def remove_rows(path: Path, config_hashes) -> int:
     """Remove every row of the given configurations from the results CSV `path` (e.g. rows of a network or policy
     file that was trained anew: their files' digests no longer match), under `locked(path)`, written atomically as
