@@ -212,8 +212,9 @@ def rich_table(table: list[dict], title: str):
     from rich.markup import escape
     from rich.table import Table
 
-    view = Table(title=rich_text(title), caption="\n".join(rich_text(line) for line in footer(table).splitlines()), caption_justify="left",
-                 box=box.SIMPLE_HEAD, padding=(0, 0))
+    caption = "\n".join(rich_text(line) for line in footer(table).splitlines())  # its lines kept, each escaped
+    view = Table(title=rich_text(title), caption=caption, caption_justify="left", box=box.SIMPLE_HEAD,
+                 padding=(0, 0))
     for col in ("scene", "shield", "policy"):
         view.add_column(col, no_wrap=True)
     for col in ("seeds", "episodes", "targets/s", "collisions", "adjustment", "closest (cm)", "kin. violations",

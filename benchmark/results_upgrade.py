@@ -19,7 +19,6 @@ Rows are rewritten under the results store's lock (runner.rewrite_rows), nothing
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import functools
 import hashlib
@@ -29,6 +28,7 @@ import sys
 from pathlib import Path
 
 from benchmark import registry, runner
+from benchmark.agents.ppo import file_digest
 from benchmark.options import parse_options
 from scenes.catalog import scene_spec
 
@@ -81,7 +81,7 @@ def _git(*args) -> subprocess.CompletedProcess:
 def versions(path: Path) -> tuple[str, ...]:
     """The SHA-1 digests of the file `path`: as it is now, then every version git's history holds (newest first)."""
     path = Path(path).resolve()
-    found = [hashlib.sha1(path.read_bytes()).hexdigest()] if path.is_file() else []
+    found = [file_digest(path)] if path.is_file() else []
     if path.is_relative_to(runner.REPOSITORY):
         rel = str(path.relative_to(runner.REPOSITORY))
         for commit in _git("log", "--format=%H", "--", rel).stdout.decode().split():
@@ -91,28 +91,15 @@ def versions(path: Path) -> tuple[str, ...]:
     return tuple(dict.fromkeys(found))
 
 
-@contextlib.contextmanager
-def digests_as(chosen: dict):
-    """file_digest (benchmark.agents.ppo, which the config hash calls) answering `chosen` {resolved path: sha1}."""
-    from benchmark.agents import ppo
-
-    real = ppo.file_digest
-    ppo.file_digest = lambda p: chosen.get(Path(p).resolve()) or real(p)
-    try:
-        yield
-    finally:
-        ppo.file_digest = real
-
-
 def matching_config(row: dict) -> tuple[runner.RunConfig, dict] | None:
     """The configuration rebuilt from the row and the digests {role: sha1} of its hashed files (any version git
     holds) whose hash is the row's; None where none is."""
     for cfg in candidates(row):
         hashed = {role: path for role, path in cfg.input_files().items() if role in HASHED}
         for combo in itertools.product(*(versions(path) for path in hashed.values())):
-            with digests_as({Path(p).resolve(): d for p, d in zip(hashed.values(), combo)}):
-                if cfg.hash() == row["config_hash"]:
-                    return cfg, dict(zip(hashed, combo))
+            digests = dict(zip(hashed, combo))
+            if cfg.hash(digests) == row["config_hash"]:
+                return cfg, digests
     return None
 
 

@@ -91,13 +91,15 @@ class RunConfig:
     worlds = property(lambda self: self.env.num_worlds)
     device = property(lambda self: self.env.device)
 
-    def hash(self) -> str:
-        """Everything that decides the metrics except the seed."""
-        identity = {"env": self.env.identity(), "policy": self.policy, "episodes": self.episodes}
+    def hash(self, digests: dict | None = None) -> str:
+        """Everything that decides the metrics except the seed. `digests` {role: sha1} stand in for the input
+        files' own (`input_files`' roles; EnvConfig.identity)."""
+        digests = digests or {}
+        identity = {"env": self.env.identity(digests), "policy": self.policy, "episodes": self.episodes}
         if self.policy.startswith(registry.TRAINED_POLICY_PREFIX):  # the trained weights, not only the file name
             from benchmark.agents.ppo import file_digest, policy_path
 
-            identity["policy_file_sha1"] = file_digest(policy_path(self.policy))
+            identity["policy_file_sha1"] = digests.get("policy") or file_digest(policy_path(self.policy))
         return hashlib.sha1(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:12]
 
     def input_files(self) -> dict:

@@ -143,8 +143,10 @@ class EnvConfig:
     def replace(self, **fields) -> EnvConfig:
         return dataclasses.replace(self, **fields)
 
-    def identity(self) -> dict:
-        """What decides the results, except the seed: the fields, the shield's config resolved."""
+    def identity(self, digests: dict | None = None) -> dict:
+        """What decides the results, except the seed: the fields, the shield's config resolved. `digests`
+        {role: sha1} stand in for the files' own (`input_files`' roles; benchmark.results_upgrade hashes a stored
+        row's configuration with older versions of its files)."""
         d = dataclasses.asdict(self)
         d.pop("seed")
         for name, default in _ADDED_LATER.items():  # rows stored before these fields existed keep their hashes
@@ -159,10 +161,14 @@ class EnvConfig:
             sc = d["shield_config"]
             if sc.get("rollout") == "loop":  # the learned backup's rollout as every stored row ran it (the default)
                 sc.pop("rollout")
-            files = self.input_files()
-            sc["policy_sha1"] = file_digest(files["backup"]) if files["backup"].is_file() else None
+            files, digests = self.input_files(), digests or {}
+
+            def digest(role):
+                return digests.get(role) or (file_digest(files[role]) if files[role].is_file() else None)
+
+            sc["policy_sha1"] = digest("backup")
             if self.shield == "risk":
-                sc["network_sha1"] = file_digest(files["network"]) if files["network"].is_file() else None
+                sc["network_sha1"] = digest("network")
         return d
 
     def input_files(self) -> dict:
