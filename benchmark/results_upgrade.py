@@ -132,6 +132,9 @@ def main(argv=None) -> int:
     parser.add_argument("--dry-run", action="store_true", help="count what would be filled, write nothing")
     args = parser.parse_args(argv)
     for path in args.paths:
+        if not path.is_file():  # a mistyped name: no lock file, no new CSV beside it
+            print(f"error: {path}: no such results file", file=sys.stderr)
+            return 2
         counts = {"filled": 0, "left": 0}
 
         def fill(raw: dict, parsed: dict) -> dict:
@@ -141,7 +144,11 @@ def main(argv=None) -> int:
             counts["left" if text == runner.UNRECORDED else "filled"] += 1
             return dict(raw, input_files=text)
 
-        rows = runner.rewrite_rows(path, fill, write=not args.dry_run)
+        try:
+            rows = runner.rewrite_rows(path, fill, write=not args.dry_run)
+        except ValueError as err:  # a malformed or foreign CSV: named, nothing written
+            print(f"error: {err}", file=sys.stderr)
+            return 2
         print(f"{path}: {counts['filled']} rows filled, {counts['left']} left unrecorded, "
               f"{len(rows) - counts['filled'] - counts['left']} had the column")
     return 0

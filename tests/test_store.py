@@ -494,3 +494,16 @@ def test_a_bad_input_files_value_is_refused(good_csv, tmp_path):
         path.write_text("\n".join([lines[0], ",".join(fields)]) + "\n")
         with pytest.raises(ValueError, match="field input_files: expected -, unrecorded or role=path@sha1"):
             runner.read_rows(path)
+
+
+def test_the_upgrade_names_a_missing_or_foreign_file_and_writes_nothing(tmp_path, capsys):
+    from benchmark import results_upgrade
+
+    assert results_upgrade.main([str(tmp_path / "missing.csv")]) == 2
+    assert "missing.csv: no such results file" in capsys.readouterr().err
+    foreign = tmp_path / "sweep.csv"
+    foreign.write_text("damping,influence\n0.5,0.2\n")
+    assert results_upgrade.main([str(foreign)]) == 2
+    assert "sweep.csv: not a shieldbench results file" in capsys.readouterr().err
+    assert foreign.read_text() == "damping,influence\n0.5,0.2\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".sweep.csv.lock", "sweep.csv"]
