@@ -519,3 +519,27 @@ def test_stack_named_finds_a_committed_stack_and_names_what_is_missing(tmp_path,
     assert study.stack_named("trial", "A") is trial
     with pytest.raises(ValueError, match="human-trial-state/network.pt"):  # B2b reads the state network
         study.stack_named("trial", "B2b")
+
+
+def test_table_5_3_says_where_an_agent_was_trained_behind_another_threshold(tmp_path):
+    """A Table 5.3 row whose agent's config.json names another q_Th than the row's (calibrated anew since) says so
+    in its settings column; the same q_Th (to float noise) and a row without an agent say nothing."""
+    import json
+
+    from benchmark.risk import study
+
+    policy = tmp_path / "agent" / "policy.pt"
+    policy.parent.mkdir()
+    (policy.parent / "config.json").write_text(json.dumps(
+        {"config": {"env": {"shield_config": {"variant": "A", "threshold": 0.0321}}}}))
+    trained = study._trained_shield_config(policy)
+    wait = {"text": "1.0 s", "adjustment_rate": 0.07}
+    row = {"method": "A", "shield": "risk", "thesis": None, "random": wait, "agent_shield_config": trained,
+           "trained": {"targets_per_second": 0.5, "wait": wait}}
+    for threshold, flagged in ((0.0321, False), (0.0321 * (1 + 1e-9), False), (0.05, True)):
+        line = study.markdown_table_5_3([row | {"options": {"variant": "A", "threshold": threshold}}]).splitlines()[-1]
+        assert ("agent trained at q_Th 0.0321" in line) == flagged, line
+    untrained = {k: v for k, v in row.items() if k not in ("agent_shield_config", "trained")}
+    line = study.markdown_table_5_3([untrained | {"options": {"threshold": 0.05}}]).splitlines()[-1]
+    assert "agent trained" not in line and "not trained yet" in line
+    assert study._trained_shield_config(tmp_path / "none" / "policy.pt") == {}

@@ -386,6 +386,7 @@ def table_5_1(out: Path, device: str = "cpu", worlds: int = 300, episodes: int =
         if policy.is_file():
             sha1 = file_digest(policy)
             row["agent"] = str(policy.relative_to(POLICIES.parent.parent))
+            row["agent_shield_config"] = _trained_shield_config(policy)
             row["policy_sha1"] = sha1
             def wait(**judge):
                 w = waiting_time(scene, f"ppo:{policy}", shield="risk",
@@ -504,6 +505,10 @@ SIMPLIFIED = "space_simplified"
 THESIS_5_3 = {"A": (7.1, 855.2, 0.82, 4325.2), "qp": (12.3, 35.6, 0.70, 2216.6)}
 # the QP layer at its best in this scene: results/qp_sweep/space_simplified.csv (`shieldbench qp-sweep`)
 QP_SIMPLIFIED = {"damping": 0.5, "influence_distance": 0.5, "safety_distance": 0.03}
+# the trained agent of each row, results/policies/<this>/: each trained behind its row's shield and q_Th (the third
+# row's agent at the q_Th of a random agent adjusting as often as the QP layer's, from the first row's agent)
+SIMPLIFIED_AGENTS = {"A": f"{SIMPLIFIED}-single-risk-A-s0", "qp": f"{SIMPLIFIED}-single-qp-s0",
+                     "A at the QP's rate": f"{SIMPLIFIED}-single-risk-A-qprate-s0"}
 
 
 def table_5_3(out: Path, device: str = "cpu", worlds: int = 64, seconds: float = 120.0, qp_options=None,
@@ -513,7 +518,7 @@ def table_5_3(out: Path, device: str = "cpu", worlds: int = 64, seconds: float =
     results/policies/space_simplified-backup-s0/), and the QP layer (`qp_options`: its config fields; default
     its sweep's best setting in this scene, QP_SIMPLIFIED) with moving obstacles; the same starts (where the
     backup is safe for 3 s) for all; and A once more, its q_Th calibrated to the QP layer's measured adjustment rate
-    (as an initial rate). Trained agents where committed (results/policies/space_simplified-single-{risk-A,qp}-s0/).
+    (as an initial rate). Trained agents where committed (SIMPLIFIED_AGENTS).
     OUT/table_5_3.json."""
     from benchmark.backup_study import waiting_time
 
@@ -526,10 +531,10 @@ def table_5_3(out: Path, device: str = "cpu", worlds: int = 64, seconds: float =
         row = {"method": label, "shield": shield, "options": options, "thesis": thesis,
                "random": dataclasses.asdict(w) | {"text": w.text(), "adjustment_rate": w.adjustment_rate}} | \
             (extra or {})
-        name = f"{SIMPLIFIED}-single-{'risk-A' if shield == 'risk' else 'qp'}-s0"
-        policy = POLICIES / name / "policy.pt"
-        if policy.is_file() and label != "A at the QP's rate":
+        policy = POLICIES / SIMPLIFIED_AGENTS[label] / "policy.pt"
+        if policy.is_file():
             row["agent"] = str(policy.relative_to(POLICIES.parent.parent))
+            row["agent_shield_config"] = _trained_shield_config(policy)
             tw = waiting_time(SIMPLIFIED, f"ppo:{policy}", shield=shield, shield_options=options or None,
                               task="reach", worlds=worlds, seconds=seconds, safe_for=3.0, device=device)
             row["trained"] = {"wait": dataclasses.asdict(tw) | {"text": tw.text()}, **evaluate_shielded(
@@ -580,6 +585,21 @@ def evaluate_shielded(scene: str, agent: str, shield: str, options: dict, episod
             "collision_share": float(hit.mean()), "count": EPISODE_COUNT}
 
 
+def _trained_shield_config(policy: Path) -> dict:
+    """The shield options `policy` was trained behind (its config.json), so that the table can say where they
+    differ from the row's (a q_Th calibrated anew since the agent was trained, say)."""
+    path = policy.parent / "config.json"
+    return json.loads(path.read_text())["config"]["env"]["shield_config"] if path.is_file() else {}
+
+
+def _trained_elsewhere(row: dict) -> str:
+    """' (agent trained at q_Th X)' where the row's agent was trained behind another threshold than the row's."""
+    trained, now = row.get("agent_shield_config", {}).get("threshold"), (row["options"] or {}).get("threshold")
+    if trained is None or now is None or abs(trained - now) <= 1e-3 * abs(now):
+        return ""
+    return f" (agent trained at q_Th {trained:.4g})"
+
+
 def markdown_table_5_3(rows: list[dict]) -> str:
     lines = ["# Thesis Table 5.3 beside shieldbench", "",
              "The simplified space scene (`space_simplified`: only the robot against the moving obstacles is checked, "
@@ -587,8 +607,9 @@ def markdown_table_5_3(rows: list[dict]) -> str:
              "initial adjustment rate of a random agent; QP: the QP safety layer (Pham et al.) with the end effector "
              "and the obstacles as spheres. Random agent: time until a collision from starts where the backup policy "
              "is safe for 3 s (the same starts for all), adjustment rate over those episodes; the third row is A "
-             "with q_Th calibrated to the QP layer's measured adjustment rate (not in the thesis). Thesis / ours; "
-             "regenerate with `shieldbench thesis --table 5.3`.", "",
+             "with q_Th calibrated to the QP layer's measured adjustment rate (not in the thesis; its agent is the "
+             "first row's, trained on behind that q_Th). Thesis / ours; regenerate with "
+             "`shieldbench thesis --table 5.3`.", "",
              "| method | random: adjustment rate | random: time until collision | trained: target points/s | "
              "trained: time until collision | settings |", "| --- | --- | --- | --- | --- | --- |"]
     for r in rows:
@@ -596,5 +617,5 @@ def markdown_table_5_3(rows: list[dict]) -> str:
         trained = (f"{t[2]} / {tr['targets_per_second']:.2f} | {t[3]} s / {tr['wait']['text']}" if tr else
                    f"{t[2]} / not trained yet | {t[3]} s / -")
         lines.append(f"| {r['method']} | {t[0]} % / {100 * ra['adjustment_rate']:.1f} % | {t[1]} s / {ra['text']} | "
-                     f"{trained} | {r['shield']} {r['options'] or 'defaults'} |")
+                     f"{trained} | {r['shield']} {r['options'] or 'defaults'}{_trained_elsewhere(r)} |")
     return "\n".join(lines) + "\n"
