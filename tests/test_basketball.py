@@ -292,14 +292,16 @@ def test_a_leaderboard_row_reports_baskets_as_its_targets_per_second():
     assert row["targets_per_second"] >= 0 and np.isfinite(row["targets_per_second"])
 
 
-def test_table_5_2_puts_a_trained_agent_beside_the_random_one_of_its_shield():
-    from benchmark.envs.basketball_study import markdown_table_5_2
+def _table_5_2_row(policy, shield, options, baskets, collisions, input_files="-"):
+    return {"scene": "space", "policy": policy, "shield": shield, "options": options, "seconds": 100.0,
+            "baskets": baskets, "collisions": collisions, "adjustment_rate": 0.1, "wall_s": 5.0,
+            "baskets_per_second": baskets / 100.0, "input_files": input_files,
+            "time_until_collision": 100.0 / collisions if collisions else float("inf")}
 
-    def row(policy, shield, options, baskets, collisions):
-        return {"scene": "space", "policy": policy, "shield": shield, "options": options, "seconds": 100.0,
-                "baskets": baskets, "collisions": collisions, "adjustment_rate": 0.1, "wall_s": 5.0,
-                "baskets_per_second": baskets / 100.0,
-                "time_until_collision": 100.0 / collisions if collisions else float("inf")}
+
+def test_table_5_2_puts_a_trained_agent_beside_the_random_one_of_its_shield():
+    row = _table_5_2_row
+    from benchmark.envs.basketball_study import markdown_table_5_2
 
     text = markdown_table_5_2([row("random", "risk", {"variant": "A"}, 2, 4),
                                row("ppo:agent.pt", "risk", {"variant": "A"}, 30, 0),
@@ -309,3 +311,29 @@ def test_table_5_2_puts_a_trained_agent_beside_the_random_one_of_its_shield():
     assert "1.84 / 0.300 | > 20 000 s / > 100 s (0 collisions)" in risk and "agent.pt" in risk
     backup = next(line for line in text.splitlines() if line.startswith("| space | learned_backup"))
     assert "not trained yet" in backup
+
+
+def test_table_5_2_rows_name_their_files_and_a_retrained_agents_row_is_left_out(tmp_path):
+    """A measured row records the files it was measured with (the trained policy, the backup, the risk network);
+    once the agent's file holds other bytes its row leaves the table with a line saying so; a row of the old
+    format (no input_files) is marked as unrecorded."""
+    from benchmark import runner
+    from benchmark.envs.basketball_study import input_files, markdown_table_5_2
+    from benchmark.envs.config import EnvConfig
+
+    agent = tmp_path / "agent.pt"
+    agent.write_bytes(b"first")
+    files = input_files(EnvConfig(scene="space", task="basketball", shield="risk"), f"ppo:{agent}")
+    recorded = runner.parse_input_files(files)
+    assert set(recorded) == {"policy", "backup", "network"} and recorded["policy"][0] == str(agent)
+    trained = _table_5_2_row(f"ppo:{agent}", "risk", {"variant": "A"}, 30, 0, input_files=files)
+    text = markdown_table_5_2([_table_5_2_row("random", "risk", {"variant": "A"}, 2, 4), trained])
+    assert "1.84 / 0.300" in text and "Left out" not in text and "unrecorded" not in text
+    agent.write_bytes(b"trained anew")
+    text = markdown_table_5_2([_table_5_2_row("random", "risk", {"variant": "A"}, 2, 4), trained])
+    line = next(line for line in text.splitlines() if line.startswith("| space | risk"))
+    assert "not trained yet" in line and "0.300" not in line
+    assert f"Left out 1 rows measured with files that have changed since (space risk {agent}" in text
+    old = {k: v for k, v in trained.items() if k != "input_files"}
+    line = next(x for x in markdown_table_5_2([old]).splitlines() if x.startswith("| space | risk"))
+    assert "agent.pt (files unrecorded)" in line

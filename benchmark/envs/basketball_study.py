@@ -40,6 +40,8 @@ class Figures:
     collisions: int
     adjustment_rate: float  # share of decisions the shield replaced
     wall_s: float
+    # the files measured with (the results store's input_files column); rows written before 2026-12-22 lack it
+    input_files: str = "unrecorded"
 
     @property
     def baskets_per_second(self) -> float:
@@ -84,7 +86,18 @@ def measure(scene: str, policy: str = "random", shield: str = "learned_backup", 
     baskets += int(env.task_state.baskets.numpy().sum())  # the episodes still running (censored)
     return Figures(scene=scene, policy=policy, shield=shield, worlds=worlds, seconds=steps * env.dt * worlds,
                    baskets=baskets, collisions=collisions, adjustment_rate=adjusted / steps,
-                   wall_s=time.perf_counter() - started)
+                   wall_s=time.perf_counter() - started, input_files=input_files(env.config, policy))
+
+
+def input_files(config, policy: str) -> str:
+    """The files the figures were measured with, as the results store's input_files column writes them
+    (`benchmark.runner.input_files_text`: the trained task policy, the learned backup, the risk network and the
+    trained human, each role=path@sha1), so that Table 5.2 leaves out a row whose agent has been trained anew."""
+    from benchmark import runner
+    from benchmark.agents.ppo import policy_path
+
+    path = policy_path(policy)
+    return runner.input_files_text(({} if path is None else {"policy": path}) | config.input_files())
 
 
 def _when(row: dict) -> str:
@@ -97,9 +110,19 @@ def markdown_table_5_2(rows: list[dict]) -> str:
     def key(r):
         return r["scene"], r["shield"], json.dumps(r.get("options", {}), sort_keys=True)
 
+    from benchmark import runner
+
     random, trained = {}, {}
     for r in rows:
         (random if r["policy"] == "random" else trained)[key(r)] = r
+    # the latest row of a cell measured with files that hold other bytes now (an agent trained anew) describes
+    # none of today's files: its cell stays empty until it is measured again (older rows are older still)
+    stale = []
+    for cells in (random, trained):
+        for k, r in list(cells.items()):
+            if runner.changed_input_files(r.get("input_files", runner.UNRECORDED)):
+                stale.append(r)
+                del cells[k]
     lines = ["# Thesis Table 5.2 beside shieldbench", "",
              "The basketball task (`task=\"basketball\"`, `benchmark/envs/basketball.py`) in the space, ball and human "
              "scenes behind the learned-backup shield (N = 20) and behind the risk shield (variant A, q_Th of Table "
@@ -123,15 +146,28 @@ def markdown_table_5_2(rows: list[dict]) -> str:
         opts = json.loads(options)
         label = shield + (f" ({', '.join(f'{a}={b}' for a, b in opts.items())})" if opts else "")
         lines.append(
-            f"| {scene} | {label} | {thesis[0]} / " + (f"{r['baskets_per_second']:.3f}" if r else "-") +
+            f"| {scene} | {label} | {thesis[0]} / " + (f"{r['baskets_per_second']:.3f}{_unrecorded(r)}" if r else "-") +
             f" | {thesis[1]} / " + (f"{_when(r)} ({r['collisions']} collisions)" if r else "-") +
             " | " + (f"{100 * r['adjustment_rate']:.1f} %" if r else "-") +
             f" | {thesis[2]} / " + (f"{t['baskets_per_second']:.3f}" if t else "not trained yet") +
             f" | {thesis[3]} / " + (f"{_when(t)} ({t['collisions']} collisions)" if t else "-") +
             " | " + (f"{100 * t['adjustment_rate']:.1f} %" if t else "-") +
-            " | " + (t["policy"].removeprefix("ppo:") if t else "-") + " | " +
+            " | " + (t["policy"].removeprefix("ppo:") + _unrecorded(t) if t else "-") + " | " +
             "; ".join(f"{x['seconds']:.0f} s in {x['wall_s']:.0f} s" for x in (r, t) if x) + " |")
+    if stale:
+        lines += ["", f"Left out {len(stale)} rows measured with files that have changed since ("
+                  + ", ".join(sorted({f"{r['scene']} {r['shield']} {r['policy'].removeprefix('ppo:')}" for r in stale}))
+                  + "; their input_files): measure them again."]
+    if any(r.get("input_files", runner.UNRECORDED) == runner.UNRECORDED for r in (*random.values(), *trained.values())):
+        lines += ["", "(files unrecorded): a row measured before the rows named the files they were measured with; "
+                  "it may describe an earlier version of its agent."]
     return "\n".join(lines) + "\n"
+
+
+def _unrecorded(row: dict) -> str:
+    from benchmark import runner
+
+    return " (files unrecorded)" if row.get("input_files", runner.UNRECORDED) == runner.UNRECORDED else ""
 
 
 def main(argv=None):
