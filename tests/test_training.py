@@ -331,3 +331,19 @@ def test_learning_curves_skip_iterations_in_which_no_episode_ended(tmp_path):
     missing = subprocess.run([sys.executable, str(root / "scripts" / "learning_curves.py"), str(run), "--metric",
                               "collision"], capture_output=True, text=True, cwd=root)
     assert missing.returncode != 0 and "no metric 'collision'" in missing.stderr
+
+
+def test_init_std_sets_the_starting_noise_within_its_bounds():
+    """--init-std: the action noise a run starts with (an --init-from run's noise begins afresh at it), so that a
+    fine-tuning run can start below the default's 0.8 under a lower --max-std; outside the bounds it is refused."""
+    from benchmark.training.__main__ import build_parser, train_config
+
+    def config(*words):
+        return train_config(build_parser().parse_args(["--scene", "one_iiwa", "--out", "x", *words]))
+
+    assert config().init_std == 0.8 and config("--init-std", "0.3", "--max-std", "0.5").init_std == 0.3
+    assert config("--init-std", "0.3").ppo()["actor"]["distribution_cfg"]["init_std"] == 0.3
+    with pytest.raises(ValueError, match="init_std"):
+        config("--max-std", "0.5")  # the default 0.8 above the bound
+    with pytest.raises(ValueError, match="init_std"):
+        config("--init-std", "0.9", "--max-std", "0.5")

@@ -12,7 +12,8 @@ from pathlib import Path
 
 # TrainConfig fields that a call may set (a single source of their defaults: TrainConfig itself)
 PPO_OPTIONS = {"entropy_coef": float, "learning_rate": float, "steps_per_iteration": int, "learning_epochs": int,
-               "mini_batches": int, "gamma": float, "desired_kl": float}
+               "mini_batches": int, "gamma": float, "desired_kl": float,
+               "init_std": float}  # the action noise a run (or an --init-from run) starts with
 
 
 def _default(name: str):
@@ -79,18 +80,12 @@ def hidden(text: str) -> tuple:
     return widths
 
 
-def main(argv=None):
-    args = build_parser().parse_args(argv)
-    import warp as wp
-
-    wp.config.quiet = True
-    if args.kernel_cache is not None:
-        wp.config.kernel_cache_dir = str(args.kernel_cache)
-        wp.config.cuda_output = "cubin"
+def train_config(args):
+    """The TrainConfig of parsed arguments (`build_parser`); invalid values are refused by the config itself."""
     from benchmark import registry
     from benchmark.envs import EnvConfig
     from benchmark.options import parse_options
-    from benchmark.training import TrainConfig, train, training_bookkeeping
+    from benchmark.training import TrainConfig, training_bookkeeping
 
     options = parse_options(args.shield_option, "--shield-option")
     shield_config = registry.shield_config(args.shield, **options) if options else None
@@ -106,6 +101,20 @@ def main(argv=None):
                       init_from="" if args.init_from is None else str(args.init_from),
                       **({} if args.hidden is None else {"hidden": hidden(args.hidden)}),
                       **{name: getattr(args, name) for name in PPO_OPTIONS if getattr(args, name) is not None})
+    return cfg
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    import warp as wp
+
+    wp.config.quiet = True
+    if args.kernel_cache is not None:
+        wp.config.kernel_cache_dir = str(args.kernel_cache)
+        wp.config.cuda_output = "cubin"
+    from benchmark.training import train
+
+    cfg = train_config(args)
 
     def progress(done, total, r):
         unit = "baskets/s" if args.task == "basketball" else "targets/s"  # a basket is the hoop task's target
