@@ -16,6 +16,7 @@ escaped in the table, and Markdown's special characters in the Markdown.
 
 from __future__ import annotations
 
+import collections
 import math
 import re
 import unicodedata
@@ -87,7 +88,8 @@ def shield_label(entry: dict) -> str:
     and the fidelity where it is dynamic (the actual robot tracked in Newton, judged on its actual positions)."""
     config = entry.get("shield_config", "default")
     label = entry["shield"] if config == "default" else f"{entry['shield']} ({config.replace(';', ', ')})"
-    return label + (", dynamic fidelity" if entry.get("fidelity") == "dynamic" else "")
+    return label + (", dynamic fidelity" if entry.get("fidelity") == "dynamic" else "") + \
+        (f" [config {entry['config_hash']}]" if entry.get("alike") else "")
 
 
 def aggregate(rows: list[dict]) -> Rows:
@@ -131,7 +133,13 @@ def aggregate(rows: list[dict]) -> Rows:
             entry[m] = pick(values) if values else math.nan
             entry[m + "_ci"], entry[m + "_interval"] = None, f"{pick.__name__} over {len(values)} rows"
         table.append(entry)
-    return Rows(table, left_out, changed)
+    # configurations that differ only in what no column shows (a row of an older default's hash beside a rerun,
+    # another episode length) would read as one measured twice: each of them names its config hash
+    shown = collections.Counter((e["scene"], shield_label(e), e["policy"]) for e in table)
+    alike = [e for e in table if shown[(e["scene"], shield_label(e), e["policy"])] > 1]
+    for e in alike:
+        e["alike"] = True
+    return Rows(table, left_out, changed, alike=len(alike))
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -630,12 +630,13 @@ def run(cfg: RunConfig, seeds, out_dir: Path, resume: bool = True, progress=None
 class Rows(list):
     """Rows of this benchmark version; `left_out`: {other benchmark version: number of rows} not included;
     `changed`: {role of an input file: number of rows} left out because that file changed since they were measured
-    (leaderboard.aggregate)."""
+    (leaderboard.aggregate); `alike`: how many configurations a table would show alike (marked by their hash)."""
 
-    def __init__(self, rows=(), left_out: dict | None = None, changed: dict | None = None):
+    def __init__(self, rows=(), left_out: dict | None = None, changed: dict | None = None, alike: int = 0):
         super().__init__(rows)
         self.left_out = dict(left_out or {})
         self.changed = dict(changed or {})
+        self.alike = alike  # configurations that would show alike in a table (leaderboard.aggregate marks them)
 
     @property
     def note(self) -> str | None:
@@ -652,6 +653,10 @@ class Rows(list):
             total = sum(self.changed.values())
             lines.append(f"left out {total} row{'s' if total != 1 else ''} measured with files that have changed "
                          f"since ({parts}: trained anew or gone; column input_files): rerun those configurations")
+        if self.alike:
+            lines.append(f"{self.alike} configurations share scene, shield and policy but differ in a setting the "
+                         f"table does not show (task, targets, episode length, a default changed since): each shows "
+                         f"its config hash (column config_hash)")
         return "\n".join(lines) or None
 
 

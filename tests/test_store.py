@@ -262,6 +262,20 @@ def test_a_new_file_gets_the_umask_mode(tmp_path):
     assert (tmp_path / "b" / "one_iiwa.csv").stat().st_mode & 0o777 == 0o666 & ~old
 
 
+def test_configurations_that_would_show_alike_name_their_config_hash(good_csv, tmp_path):
+    """Two configurations of one scene, shield and policy (an older default's hash beside a rerun, say) would read
+    as one configuration measured twice: each shows its config hash, and a line under the table says why."""
+    rows = _rows_with(good_csv, tmp_path, config_hash=["aaaaaaaaaaaa", "bbbbbbbbbbbb"])
+    table = leaderboard.aggregate(rows)
+    assert len(table) == 2 and table.alike == 2
+    text = leaderboard.markdown(table)
+    assert r"\[config aaaaaaaaaaaa\]" in text and r"\[config bbbbbbbbbbbb\]" in text  # brackets escaped
+    assert "2 configurations share scene, shield and policy but differ in a setting the table does not show" in text
+    one = leaderboard.aggregate(_rows_with(good_csv, tmp_path, config_hash=["aaaaaaaaaaaa"] * 2))
+    assert len(one) == 1 and one.alike == 0 and "[config" not in leaderboard.markdown(one)
+    assert "share scene" not in leaderboard.markdown(one)
+
+
 # ----------------------------------------------------------------------------------------------------------------
 # Intervals
 # ----------------------------------------------------------------------------------------------------------------
