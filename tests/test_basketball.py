@@ -337,3 +337,18 @@ def test_table_5_2_rows_name_their_files_and_a_retrained_agents_row_is_left_out(
     old = {k: v for k, v in trained.items() if k != "input_files"}
     line = next(x for x in markdown_table_5_2([old]).splitlines() if x.startswith("| space | risk"))
     assert "agent.pt (files unrecorded)" in line
+
+
+def test_a_measured_table_5_2_row_names_the_files_it_was_measured_with():
+    """measure() (Table 5.2's rows): the simulated seconds of all worlds, a share of decisions adjusted, and the
+    learned backup it ran behind recorded by path and digest (a random agent has no policy file to record)."""
+    from benchmark import runner
+    from benchmark.agents.ppo import file_digest
+    from benchmark.envs.basketball_study import measure
+
+    figures = measure("space", policy="random", shield="learned_backup", worlds=2, seconds=1.0)
+    assert figures.seconds == pytest.approx(2 * 1.0) and 0.0 <= figures.adjustment_rate <= 1.0
+    recorded = runner.parse_input_files(figures.input_files)
+    assert set(recorded) == {"backup"}
+    path, digest = recorded["backup"]
+    assert path.endswith("space-backup-s0/policy.pt") and digest == file_digest(path)

@@ -40,8 +40,9 @@ class Figures:
     collisions: int
     adjustment_rate: float  # share of decisions the shield replaced
     wall_s: float
-    # the files measured with (the results store's input_files column); rows written before 2026-12-22 lack it
-    input_files: str = "unrecorded"
+    # the files measured with (the results store's input_files column); JSON rows written before 2026-12-22
+    # lack it, and the table marks them (_unrecorded)
+    input_files: str
 
     @property
     def baskets_per_second(self) -> float:
@@ -158,7 +159,7 @@ def markdown_table_5_2(rows: list[dict]) -> str:
         lines += ["", f"Left out {len(stale)} rows measured with files that have changed since ("
                   + ", ".join(sorted({f"{r['scene']} {r['shield']} {r['policy'].removeprefix('ppo:')}" for r in stale}))
                   + "; their input_files): measure them again."]
-    if any(r.get("input_files", runner.UNRECORDED) == runner.UNRECORDED for r in (*random.values(), *trained.values())):
+    if any(_unrecorded(r) for r in (*random.values(), *trained.values())):
         lines += ["", "(files unrecorded): a row measured before the rows named the files they were measured with; "
                   "it may describe an earlier version of its agent."]
     return "\n".join(lines) + "\n"
