@@ -25,7 +25,7 @@ def register(app: typer.Typer, perf_app: typer.Typer):
 
 def _env_config(scene, task, targets, shield, shield_option, penalty, worlds, device, seed, fidelity, reward_on,
                 judge_samples, episode_seconds, bookkeeping="auto", backup_continue=0.0,
-                backup_observation="thesis"):
+                backup_observation="thesis", shaping=None):
     from benchmark import registry
     from benchmark.envs import EnvConfig
     from benchmark.training import training_bookkeeping
@@ -39,7 +39,7 @@ def _env_config(scene, task, targets, shield, shield_option, penalty, worlds, de
                          penalty=penalty, num_worlds=worlds, device=device, seed=seed, fidelity=fidelity,
                          reward_on=reward_on, judge_samples=judge_samples, episode_seconds=episode_seconds,
                          backup_continue=backup_continue, backup_observation=backup_observation,
-                         bookkeeping=training_bookkeeping(scene, bookkeeping, task))
+                         bookkeeping=training_bookkeeping(scene, bookkeeping, task), **(shaping or {}))
     except ValueError as err:
         fail(str(err))
 
@@ -64,6 +64,10 @@ def train_cmd(
                                                    "which the next goes on from where it ended (0: random starts)"),
     backup_observation: str = typer.Option("thesis", help="backup task: thesis, or relative (also each robot "
                                                           "capsule's vector to the nearest rigid moving obstacle)"),
+    reach_bonus: float = typer.Option(0.0, help="reach task: reward per target reached (the thesis' agents: 5)"),
+    action_penalty: float = typer.Option(0.0, help="reach task: penalty weight for actions near +-1 (thesis' 0.4)"),
+    braking_penalty: float = typer.Option(0.0, help="reach task: penalty weight for a braking rollout within 5 cm "
+                                                    "of a collision (braking shield; the thesis' agents: 0.5)"),
     iterations: int = typer.Option(300, min=1, help="PPO iterations in total"),
     steps_per_iteration: int = typer.Option(24, min=1, help="env steps per world and iteration"),
     learning_rate: float = typer.Option(1e-3, help="initial learning rate (adaptive schedule)"),
@@ -80,7 +84,8 @@ def train_cmd(
 
     env = _env_config(scene, task, targets, shield, shield_option, penalty, worlds, device, seed, fidelity,
                       reward_on, judge_samples, episode_seconds, bookkeeping, backup_continue,
-                      backup_observation)
+                      backup_observation, shaping={"reach_bonus": reach_bonus, "action_penalty": action_penalty,
+                                                   "braking_penalty": braking_penalty})
     try:
         cfg = TrainConfig(env=env, iterations=iterations, steps_per_iteration=steps_per_iteration,
                           learning_rate=learning_rate, entropy_coef=entropy_coef, save_every=save_every,

@@ -21,7 +21,7 @@ _PLURAL = {"task": "tasks", "targets": "target modes", "shield": "shields", "fid
 # Fields added after benchmark version 3's rows were stored, with their defaults: left out of the identity (and so
 # of the config hash) while they have them.
 _ADDED_LATER = {"torque_limit_scale": 1.0, "bookkeeping": "host", "backup_continue": 0.0,
-                "backup_observation": "thesis"}
+                "backup_observation": "thesis", "reach_bonus": 0.0, "action_penalty": 0.0, "braking_penalty": 0.0}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,6 +65,13 @@ class EnvConfig:
     # the backup task's observation: "thesis" (section 4.6.1: the joints and the obstacles' own part) or "relative"
     # (also, per robot capsule, the vector to the nearest rigid moving obstacle; ours, benchmark.envs.relative)
     backup_observation: str = "thesis"
+    # the reach task's reward shaping beyond eq. 4.10 (benchmark.envs.tasks.SHAPING_TERMS; off by default, as every
+    # table's evaluation is): a bonus per reached target, a penalty weight for actions near the bounds of [-1, 1] and
+    # one for a braking trajectory that comes within 5 cm of a collision (shields that report its closest
+    # distance). The thesis' own agents trained with 5 / 0.4 / 0.5 (results/diagnostics/reach_shaping.md)
+    reach_bonus: float = 0.0
+    action_penalty: float = 0.0
+    braking_penalty: float = 0.0
 
     def __post_init__(self):
         import scenes
@@ -122,6 +129,16 @@ class EnvConfig:
                              f"otherwise than the thesis, got task {self.task!r}")
         if self.backup_observation == "relative":
             check_scene(self.scene)
+        for name in ("reach_bonus", "action_penalty", "braking_penalty"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
+                                               and value >= 0):
+                raise ValueError(f"{name} must be a number >= 0, got {value!r}")
+            if value and self.task != "reach":
+                raise ValueError(f"{name}: a shaping term of the reach task's reward, got task {self.task!r}")
+        if self.braking_penalty and self.shield not in registry.CLOSEST_DISTANCE_SHIELDS:
+            raise ValueError(f"braking_penalty: the shield must report its rollout's closest distance "
+                             f"({', '.join(registry.CLOSEST_DISTANCE_SHIELDS)}), got shield {self.shield!r}")
         if self.reward_on not in ("actual", "setpoints"):
             raise ValueError(f"unknown reward_on {self.reward_on!r}; valid: actual, setpoints")
         if self.shield_config is not None:

@@ -92,7 +92,7 @@ class BatchedEnv:
         self.num_arms = len(self.tips)
         self.num_targets = 0 if self.task != "reach" else \
             (self.num_arms if self.targets_mode == "simultaneous" else 1)
-        self.reward_terms = tasks.term_names(self.task, self.penalty)
+        self.reward_terms = tasks.term_names(self.task, self.penalty, tasks.shaping_terms(config))
         # the task's own state and phases (basketball: the hoop and the balls, benchmark.envs.basketball)
         self.task_state = None
         if self.task == "basketball":
@@ -117,6 +117,7 @@ class BatchedEnv:
         self._decisions = 0  # decision steps so far (a stochastic forecast's random streams are numbered by it)
         self._no_targets = wp.zeros((self.num_worlds, 0), dtype=wp.vec3, device=self.device)
         self._no_moving_obs = wp.zeros((self.num_worlds, 0), dtype=wp.float32, device=self.device)
+        self._no_distance = wp.zeros(0, dtype=wp.float32, device=self.device)  # reach shaping without braking_penalty
         self._finished: list[Episodes] = []
         self.keep_finished = True  # `finished` keeps every episode; long training runs turn this off
         self._obs = wp.zeros((self.num_worlds, self.observation_size), dtype=wp.float32, device=self.device)
@@ -220,6 +221,7 @@ class BatchedEnv:
     def _shield(self, action) -> ShieldResult:
         action = _as_actions(action, self.num_worlds, self.num_actions, self.device)
         action = self._split_task_action(action)  # the J joint actions (W, J) go on to the shield
+        self._policy_action = action  # what the reach task's action penalty rates (not the shield's choice)
         s = self.state
         if getattr(self.shield, "needs_forecast", False):  # learned backup, risk: the obstacles' future, as data
             steps, samples, deterministic = self.shield.forecast_request()
@@ -337,6 +339,7 @@ class BatchedEnv:
                 wp.launch(tasks.reach_penalty_kernel, dim=W,
                           inputs=[s.q, s.qd, self._p_mid, self._p_scale, self._v_scale, terminated, penalty],
                           outputs=[reward, s.term_sums], device=self.device)
+            self._reach_shaping(reached, decision, reward)
         elif self.task == "basketball":  # the balls fly, the hoop moves, a new ball leaves the tube
             self.task_state.step(s.q, s.qd, s.steps, self.task_action, terminated, reward, s.term_sums)
         elif self.task == "backup":
@@ -349,6 +352,18 @@ class BatchedEnv:
                       inputs=[s.q, s.qd, self._p_mid, self._p_scale, self._v_scale, penalty],
                       outputs=[reward, s.term_sums], device=self.device)
         return reward, reached, reached_by
+
+    def _reach_shaping(self, reached: wp.array, decision: ShieldResult, reward: wp.array):
+        """The reach shaping terms that the config turns on (benchmark.envs.tasks.reach_shaping_kernel)."""
+        c = self.config
+        shaping = tasks.shaping_terms(c)
+        if not shaping:
+            return
+        min_distance = decision.info["min_distance"] if c.braking_penalty else self._no_distance
+        wp.launch(tasks.reach_shaping_kernel, dim=self.num_worlds,
+                  inputs=[reached, self._policy_action, min_distance, float(c.reach_bonus), float(c.action_penalty),
+                          float(c.braking_penalty), len(self.reward_terms) - len(shaping)],
+                  outputs=[reward, self.state.term_sums], device=self.device)
 
     def _get_observations(self) -> wp.array:
         s, scene = self.state, self.scene

@@ -7,6 +7,13 @@
   squared action: the quieter, the better)), `self`, `static`, `moving` (each (min(1, d / d_one))^2 with d the
   distance of that category at the step's end and d_one 0.05 / 0.1 / 0.6 m, weights 1 / 1 / 3) and `bonus` (+15
   at the end of an episode without a collision, -15 on a collision, which ends it); the reference weights.
+- reach shaping (EnvConfig.reach_bonus, action_penalty, braking_penalty; off unless asked for): `reach_bonus` per
+  target reached, `action_penalty` (the weight times ((max_j |a_j| - 0.95) / 0.05)^2, clipped to [0, 1], on the
+  policy's action: it keeps the actions off the bounds of [-1, 1], where clipping makes them all alike) and
+  `braking_penalty` (the weight times ((0.05 m - d) / 0.05 m)^2, clipped to [0, 1], with d the closest distance of
+  the shield's rollout of the candidate: it keeps the robot from skimming past obstacles until the shield must
+  brake). Eq. 4.10 alone rewards a target the same however late it is reached, up to the discount; the thesis'
+  agents were trained with these terms too (results/diagnostics/reach_shaping.md).
 - basketball (section 5.5, Table 5.2; benchmark.envs.basketball): `basket` (+1 per basket) and `aim` (per ball that
   ends, a shaping term for its closest approach to the hoop's centre); a collision ends the episode.
 - the penalty baselines of Table 3.1 (baselines.penalties): "soft" adds `limit_penalty` (reduced beyond 50 % of
@@ -30,6 +37,11 @@ BACKUP_ACTION_WEIGHT = wp.constant(0.4)
 BACKUP_D_ONE = wp.constant(wp.vec3(0.05, 0.1, 0.6))
 BACKUP_WEIGHTS = wp.constant(wp.vec3(1.0, 1.0, 3.0))
 BACKUP_BONUS = wp.constant(15.0)
+# the reach task's shaping terms (EnvConfig field, term name), in their column order after the task's own terms
+SHAPING_TERMS = (("reach_bonus", "reach_bonus"), ("action_penalty", "action_penalty"),
+                 ("braking_penalty", "braking_penalty"))
+ACTION_PENALTY_FROM = wp.constant(0.95)  # |a| from which the action penalty grows (to its weight at |a| = 1)
+BRAKING_PENALTY_WITHIN = wp.constant(0.05)  # m: a closer rollout is penalised (by its full weight at 0 m)
 # task-specific action components a_Ta (section 5.4) after the J joint actions: the task takes them, the shield never
 # sees them ("The task-specific action component a_Ta is not influenced by the estimated risk")
 TASK_ACTIONS = {"basketball": 1}
@@ -40,8 +52,16 @@ def task_actions(task: str) -> int:
     return TASK_ACTIONS.get(task, 0)
 
 
-def term_names(task: str, penalty: str | None) -> tuple[str, ...]:
-    """The reward terms of a task with a penalty baseline (None, "soft" or "hard"), in their column order."""
+def shaping_terms(config) -> tuple[str, ...]:
+    """The reach shaping terms an EnvConfig turns on (a nonzero weight), in their column order."""
+    return tuple(term for field, term in SHAPING_TERMS if getattr(config, field))
+
+
+def term_names(task: str, penalty: str | None, shaping: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """The reward terms of a task with a penalty baseline (None, "soft" or "hard") and the reach shaping terms
+    (`shaping_terms`), in their column order."""
+    if shaping and task != "reach":
+        raise ValueError(f"the reach shaping terms {shaping} belong to the reach task, got task {task!r}")
     if task == "backup":
         if penalty is not None:
             raise ValueError("the backup task has no penalty baselines (its reward already rates collisions)")
@@ -52,10 +72,10 @@ def term_names(task: str, penalty: str | None) -> tuple[str, ...]:
         return ("basket", "aim")
     main = "progress" if task == "reach" else "speed"
     if penalty == "soft":
-        return (main, "limit_penalty") + (("collision_penalty",) if task == "reach" else ())
+        return (main, "limit_penalty") + (("collision_penalty",) if task == "reach" else ()) + shaping
     if penalty == "hard":
-        return (main, "violation")
-    return (main,)
+        return (main, "violation") + shaping
+    return (main,) + shaping
 
 
 @wp.kernel
@@ -117,6 +137,44 @@ def velocity_reward_kernel(q: wp.array2d(dtype=wp.float32), qd: wp.array2d(dtype
         if violated == 1:
             r = 0.0
     reward[w] = r
+
+
+@wp.kernel
+def reach_shaping_kernel(reached: wp.array2d(dtype=wp.int32), action: wp.array2d(dtype=wp.float32),
+                         min_distance: wp.array(dtype=wp.float32), bonus: float, action_weight: float,
+                         braking_weight: float, first: int,
+                         reward: wp.array(dtype=wp.float32), term_sums: wp.array2d(dtype=wp.float32)):
+    """The reach shaping terms with a nonzero weight, added to the reward, in term columns first, first + 1, ..
+    (min_distance: (W,), read only with a braking weight)."""
+    w = wp.tid()
+    column = first
+    total = float(0.0)
+    if bonus > 0.0:
+        hits = int(0)
+        for k in range(reached.shape[1]):
+            hits += reached[w, k]
+        r = bonus * float(hits)
+        term_sums[w, column] = term_sums[w, column] + r
+        total += r
+        column += 1
+    if action_weight > 0.0:
+        largest = float(0.0)
+        for j in range(action.shape[1]):
+            largest = wp.max(largest, wp.min(wp.abs(action[w, j]), 1.0))
+        x = wp.max(largest - ACTION_PENALTY_FROM, 0.0) / (1.0 - ACTION_PENALTY_FROM)
+        r = action_weight * x * x
+        term_sums[w, column] = term_sums[w, column] - r
+        total -= r
+        column += 1
+    if braking_weight > 0.0:
+        d = min_distance[w]
+        x = float(1.0)  # fail closed: a distance that is not a number is penalised in full
+        if d == d:
+            x = wp.clamp((BRAKING_PENALTY_WITHIN - d) / BRAKING_PENALTY_WITHIN, 0.0, 1.0)
+        r = braking_weight * x * x
+        term_sums[w, column] = term_sums[w, column] - r
+        total -= r
+    reward[w] = reward[w] + total
 
 
 @wp.kernel

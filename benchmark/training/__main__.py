@@ -49,6 +49,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--backup-observation", default="thesis", choices=("thesis", "relative"),
                    help="backup task: the thesis' observation, or also each robot capsule's vector to the nearest "
                         "rigid moving obstacle (benchmark.envs.relative)")
+    # the reach task's shaping beyond eq. 4.10 (EnvConfig; the thesis' agents trained with 5 / 0.4 / 0.5)
+    p.add_argument("--reach-bonus", type=float, default=0.0, help="reach task: reward per target reached")
+    p.add_argument("--action-penalty", type=float, default=0.0,
+                   help="reach task: penalty weight for actions near the bounds of [-1, 1]")
+    p.add_argument("--braking-penalty", type=float, default=0.0,
+                   help="reach task: penalty weight for a braking rollout within 5 cm of a collision")
     p.add_argument("--hidden", default=None, metavar="W1,W2,...",
                    help="the actor's and critic's hidden layer widths (default TrainConfig's, 128,128)")
     p.add_argument("--min-std", type=float, default=None, help="lower bound of the action noise (default: none)")
@@ -95,7 +101,8 @@ def train_config(args):
                                     fidelity=args.fidelity, reward_on=args.reward_on,
                                     judge_samples=args.judge_samples, dt=args.dt,
                                     episode_seconds=args.episode_seconds, backup_continue=args.backup_continue,
-                                    backup_observation=args.backup_observation,
+                                    backup_observation=args.backup_observation, reach_bonus=args.reach_bonus,
+                                    action_penalty=args.action_penalty, braking_penalty=args.braking_penalty,
                                     bookkeeping=training_bookkeeping(args.scene, args.bookkeeping, args.task)),
                       iterations=args.iterations, min_std=args.min_std, max_std=args.max_std,
                       init_from="" if args.init_from is None else str(args.init_from),
