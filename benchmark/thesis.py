@@ -327,6 +327,15 @@ def _velocity_markdown(results: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _shaping_note(policy: Path) -> str:
+    """", shaped (5 / 0.4 / 0.5)" where the policy's run trained with the reach shaping (EnvConfig.reach_bonus,
+    action_penalty, braking_penalty), else ""."""
+    config = Path(policy).parent / "config.json"
+    env = json.loads(config.read_text())["config"].get("env", {}) if config.is_file() else {}
+    weights = [env.get(name, 0.0) for name in ("reach_bonus", "action_penalty", "braking_penalty")]
+    return f", shaped ({' / '.join(f'{w:g}' for w in weights)})" if any(weights) else ""
+
+
 def _ablation_markdown(table: str, results: list[dict]) -> str:
     third, column = THIRD_COLUMN[table]
     what = {"4.4": "ARMAR-6 with simultaneous targets, with and without the braking shield in training and "
@@ -340,7 +349,8 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
              f"Thesis: Table {table} ({what}; 900 episodes of 8 s). Ours: 900 episodes of 8 s, judged at 24 poses per "
              "step, kinematic fidelity (the setpoints) except the rows on actual values (dynamic fidelity: the robot "
              "simulated with its drives and judged as it moves); regenerate with "
-             f"`shieldbench thesis --table {table}`.",
+             f"`shieldbench thesis --table {table}`. An agent marked \"shaped (bonus / action / braking)\" trained on "
+             "eq. 4.10 plus the reach shaping of the thesis' own agents (`results/diagnostics/reach_shaping.md`).",
              "",
              f"| configuration | target points/s: thesis / ours | episodes with collision: thesis / ours | {third}: "
              "thesis / ours | agent (ours) |",
@@ -359,7 +369,7 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
         mine = "-" if mine is None or (isinstance(mine, float) and math.isnan(mine)) else f"{100 * mine:.1f} %"
         if row.shield == "kinematic" and column == "adjustment_rate":
             mine = "-"  # nothing to adjust without a collision check
-        agent = row.agent if row.agent == "random" else f"`{row.agent}`"
+        agent = row.agent if row.agent == "random" else f"`{row.agent}`{_shaping_note(e['policy'])}"
         lines.append(f"| {row.label} | {rate(row.thesis_targets)} / {ours['targets_per_second']:.2f} | "
                      f"{pct(row.thesis_collisions_pct)} / {100 * ours['collision_any']:.1f} % | "
                      f"{pct(row.thesis_third_pct)} / {mine} | {agent} |")
@@ -395,7 +405,10 @@ def markdown(table: str, results: list[dict]) -> str:
              "distance). Ours: the committed policy of each row (`results/policies/<row>/`), evaluated on "
              f"{EVAL_EPISODES} episodes of 8 s with the braking shield (certified check), judged at 24 poses per "
              "step; regenerate with `shieldbench thesis --table 4.3`. Training budget: env steps and the run's own "
-             "wall-clock (`results/policies/<row>/summary.json` says how and where each was trained).",
+             "wall-clock (`results/policies/<row>/summary.json` says how and where each was trained); \"shaped\": "
+             "trained on eq. 4.10 plus the reach shaping of the thesis' own agents (a bonus per target, penalties for "
+             "actions near +-1 and for braking rollouts within 5 cm of a collision; "
+             "`results/diagnostics/reach_shaping.md`), evaluated like every row on target points/s.",
              "",
              "| configuration | target points/s, all arms: thesis / ours | per arm: thesis / ours | closest distance "
              "(cm): thesis / ours (closest of any episode; mean of the episodes' closest) | adjustment rate: thesis / "
@@ -411,7 +424,7 @@ def markdown(table: str, results: list[dict]) -> str:
         arms = ", ".join(f"{float(x):.2f}" for x in str(ours["targets_per_second_per_arm"]).split(";"))
         b = e.get("budget") or {}
         budget = (f"{b['env_steps']:.2e} env steps, {b['wall_clock_s'] / 60:.0f} min on {b['device']}"
-                  if b else "-")
+                  if b else "-") + _shaping_note(e["policy"])
         closest = f"{ours['closest_distance_min'] * 100:.2f} (mean {ours['closest_distance'] * 100:.2f})"
         lines.append(f"| {row.label} | {row.total:.2f} / {ours['targets_per_second']:.2f}{_over_seeds(e)} | "
                      f"{thesis_arms} / {arms} | "
