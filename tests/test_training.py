@@ -347,3 +347,17 @@ def test_init_std_sets_the_starting_noise_within_its_bounds():
         config("--max-std", "0.5")  # the default 0.8 above the bound
     with pytest.raises(ValueError, match="init_std"):
         config("--init-std", "0.9", "--max-std", "0.5")
+
+
+def test_lam_sets_gae_lambda_and_is_checked():
+    """--lam: GAE's lambda (0.95 by default; the thesis' own agents trained with 1.0), passed to rsl-rl's PPO."""
+    from benchmark.training.__main__ import build_parser, train_config
+
+    def config(*words):
+        return train_config(build_parser().parse_args(["--scene", "one_iiwa", "--out", "x", *words]))
+
+    assert config().ppo()["algorithm"]["lam"] == 0.95
+    assert config("--lam", "1.0").ppo()["algorithm"]["lam"] == 1.0
+    for bad in ("1.5", "-0.1", "nan"):
+        with pytest.raises(ValueError, match="lam"):
+            config("--lam", bad)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 # TrainConfig fields that a call may set (a single source of their defaults: TrainConfig itself)
 PPO_OPTIONS = {"entropy_coef": float, "learning_rate": float, "steps_per_iteration": int, "learning_epochs": int,
-               "mini_batches": int, "gamma": float, "desired_kl": float,
+               "mini_batches": int, "gamma": float, "lam": float, "desired_kl": float,
                "init_std": float}  # the action noise a run (or an --init-from run) starts with
 
 

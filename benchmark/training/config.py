@@ -57,6 +57,7 @@ class TrainConfig:
     learning_epochs: int = 5
     mini_batches: int = 4
     gamma: float = 0.99
+    lam: float = 0.95  # GAE's lambda (the thesis' own agents: 1.0, results/diagnostics/reach_shaping.md)
     desired_kl: float = 0.01
     save_every: int = 25  # iterations between checkpoints
     # a committed policy file (results/policies/<name>/policy.pt) whose actor, observation normaliser and MLP, starts
@@ -80,6 +81,8 @@ class TrainConfig:
             raise ValueError(f"entropy_coef must be a number >= 0, got {self.entropy_coef!r}")
         if not (0 < self.gamma <= 1):
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
+        if isinstance(self.lam, bool) or not (isinstance(self.lam, (int, float)) and 0 <= self.lam <= 1):
+            raise ValueError(f"lam must be in [0, 1], got {self.lam!r}")
         if not isinstance(self.init_from, str):
             raise ValueError(f"init_from must be a policy file's path or empty, got {self.init_from!r}")
         if not self.hidden or not all(isinstance(h, int) and h >= 1 for h in self.hidden):
@@ -98,7 +101,7 @@ class TrainConfig:
             "obs_groups": {"actor": ["policy"], "critic": ["policy"]},
             "algorithm": {"class_name": "PPO", "learning_rate": self.learning_rate,
                           "num_learning_epochs": self.learning_epochs, "num_mini_batches": self.mini_batches,
-                          "gamma": self.gamma, "lam": 0.95, "entropy_coef": self.entropy_coef,
+                          "gamma": self.gamma, "lam": self.lam, "entropy_coef": self.entropy_coef,
                           "desired_kl": self.desired_kl, "schedule": "adaptive"},
             "actor": {"class_name": "MLPModel", "hidden_dims": hidden, "activation": "elu", "obs_normalization": True,
                       "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": self.init_std,
