@@ -47,3 +47,19 @@ def test_a_line_without_training_arguments_is_refused(tmp_path):
     assert jobs.read(bad, only=["run"]) == jobs.read(bad)
     with pytest.raises(ValueError, match="no job named typo"):
         jobs.read(bad, only=["typo"])
+
+
+@pytest.mark.parametrize("args, message", [
+    (["committed", "no-such-agent"], "not an agent of Tables 4.3-4.5"),
+    (["runs/no-such-run", "armar6-single-braking-s0"], "no policy.pt under runs/no-such-run"),
+])
+def test_candidate_eval_refuses_an_unknown_agent_or_a_run_without_a_policy(args, message):
+    """scripts/candidate_eval.py (the 300-episode comparison before a GPU run replaces a committed agent): a wrong
+    name or an unfinished run is one clear line and exit code 1, before anything is evaluated."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, str(ROOT / "scripts" / "candidate_eval.py"), *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1 and message in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr
