@@ -332,7 +332,9 @@ def _shaping_note(policy: Path) -> str:
     action_penalty, braking_penalty), else ""."""
     config = Path(policy).parent / "config.json"
     env = json.loads(config.read_text())["config"].get("env", {}) if config.is_file() else {}
-    weights = [env.get(name, 0.0) for name in ("reach_bonus", "action_penalty", "braking_penalty")]
+    from benchmark.envs.config import REACH_SHAPING
+
+    weights = [env.get(name, 0.0) for name in REACH_SHAPING]
     return f", shaped ({' / '.join(f'{w:g}' for w in weights)})" if any(weights) else ""
 
 

@@ -6,6 +6,7 @@ import pytest
 import warp as wp
 
 from benchmark.envs import EnvConfig, make_env, tasks
+from benchmark.envs.config import REACH_SHAPING
 
 
 def _reference(reached, action, min_distance, bonus, action_weight, braking_weight):
@@ -67,7 +68,7 @@ def test_shaped_env_names_its_terms_and_its_reward_is_their_sum():
 
 def test_shaping_config_is_checked_and_keeps_old_hashes():
     base = EnvConfig(scene="one_iiwa", shield="braking")
-    for name in ("reach_bonus", "action_penalty", "braking_penalty"):
+    for name in REACH_SHAPING:
         assert name not in base.identity()  # rows stored before the fields existed keep their hashes
         assert base.replace(**{name: 1.0}).hash() != base.hash()
         for bad in (-1.0, float("nan"), True, "5"):

@@ -20,8 +20,11 @@ _PLURAL = {"task": "tasks", "targets": "target modes", "shield": "shields", "fid
 
 # Fields added after benchmark version 3's rows were stored, with their defaults: left out of the identity (and so
 # of the config hash) while they have them.
+# the reach task's shaping weights (EnvConfig fields, each also the name of its reward term, in column order;
+# benchmark.envs.tasks.reach_shaping_kernel)
+REACH_SHAPING = ("reach_bonus", "action_penalty", "braking_penalty")
 _ADDED_LATER = {"torque_limit_scale": 1.0, "bookkeeping": "host", "backup_continue": 0.0,
-                "backup_observation": "thesis", "reach_bonus": 0.0, "action_penalty": 0.0, "braking_penalty": 0.0}
+                "backup_observation": "thesis"} | {name: 0.0 for name in REACH_SHAPING}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,7 +68,7 @@ class EnvConfig:
     # the backup task's observation: "thesis" (section 4.6.1: the joints and the obstacles' own part) or "relative"
     # (also, per robot capsule, the vector to the nearest rigid moving obstacle; ours, benchmark.envs.relative)
     backup_observation: str = "thesis"
-    # the reach task's reward shaping beyond eq. 4.10 (benchmark.envs.tasks.SHAPING_TERMS; off by default, as every
+    # the reach task's reward shaping beyond eq. 4.10 (REACH_SHAPING; off by default, as every
     # table's evaluation is): a bonus per reached target, a penalty weight for actions near the bounds of [-1, 1] and
     # one for a braking trajectory that comes within 5 cm of a collision (shields that report its closest
     # distance). The thesis' own agents trained with 5 / 0.4 / 0.5 (results/diagnostics/reach_shaping.md)
@@ -129,7 +132,7 @@ class EnvConfig:
                              f"otherwise than the thesis, got task {self.task!r}")
         if self.backup_observation == "relative":
             check_scene(self.scene)
-        for name in ("reach_bonus", "action_penalty", "braking_penalty"):
+        for name in REACH_SHAPING:
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
                                                and value >= 0):

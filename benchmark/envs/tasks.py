@@ -37,9 +37,6 @@ BACKUP_ACTION_WEIGHT = wp.constant(0.4)
 BACKUP_D_ONE = wp.constant(wp.vec3(0.05, 0.1, 0.6))
 BACKUP_WEIGHTS = wp.constant(wp.vec3(1.0, 1.0, 3.0))
 BACKUP_BONUS = wp.constant(15.0)
-# the reach task's shaping terms (EnvConfig field, term name), in their column order after the task's own terms
-SHAPING_TERMS = (("reach_bonus", "reach_bonus"), ("action_penalty", "action_penalty"),
-                 ("braking_penalty", "braking_penalty"))
 ACTION_PENALTY_FROM = wp.constant(0.95)  # |a| from which the action penalty grows (to its weight at |a| = 1)
 BRAKING_PENALTY_WITHIN = wp.constant(0.05)  # m: a closer rollout is penalised (by its full weight at 0 m)
 # task-specific action components a_Ta (section 5.4) after the J joint actions: the task takes them, the shield never
@@ -53,8 +50,11 @@ def task_actions(task: str) -> int:
 
 
 def shaping_terms(config) -> tuple[str, ...]:
-    """The reach shaping terms an EnvConfig turns on (a nonzero weight), in their column order."""
-    return tuple(term for field, term in SHAPING_TERMS if getattr(config, field))
+    """The reach shaping terms an EnvConfig turns on (a nonzero weight), in their column order (after the task's
+    own terms): each is named as its EnvConfig field."""
+    from benchmark.envs.config import REACH_SHAPING
+
+    return tuple(name for name in REACH_SHAPING if getattr(config, name))
 
 
 def term_names(task: str, penalty: str | None, shaping: tuple[str, ...] = ()) -> tuple[str, ...]:
