@@ -57,6 +57,7 @@ class HumanTrainConfig:
     learning_epochs: int = 5
     mini_batches: int = 4
     gamma: float = 0.99
+    lam: float = 0.95  # GAE's lambda (TrainConfig.lam)
     desired_kl: float = 0.01
 
     def __post_init__(self):
