@@ -60,9 +60,12 @@ SHIELDS: dict[str, ShieldEntry] = {
     "penalty_soft": ShieldEntry(SoftPenalty, ShieldConfig()),
     "penalty_hard": ShieldEntry(HardPenalty, ShieldConfig()),
 }
-# the shields whose ShieldResult.info has `min_distance`, the closest distance of the candidate's rollout (the reach
-# task's braking_penalty rates it)
-CLOSEST_DISTANCE_SHIELDS = ("braking", "learned_backup")
+
+
+def reports_min_distance(shield: str) -> bool:
+    """Whether a shield's ShieldResult.info has `min_distance`, its rollout's closest distance (the class says so
+    with `reports_min_distance`; the reach task's braking_penalty rates that distance)."""
+    return bool(getattr(SHIELDS[shield].cls, "reports_min_distance", False))
 
 POLICIES = ("random", "scripted_reach", "bang_bang")  # benchmark.agents.make_policy; and "ppo:PATH" (trained)
 TRAINED_POLICY_PREFIX = "ppo:"  # a policy file exported by `shieldbench train` (benchmark.training.policy_file)

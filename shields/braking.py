@@ -319,6 +319,7 @@ class BrakingShield:
 
     name = "braking"
     penalty = None
+    reports_min_distance = True  # ShieldResult.info["min_distance"]: the candidate rollout's closest distance
 
     def __init__(self, scene, dt: float = 0.1, config: BrakingConfig | None = None, **options):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):

@@ -297,6 +297,7 @@ class LearnedBackupShield:
     name = "learned_backup"
     penalty = None
     needs_forecast = True
+    reports_min_distance = True  # ShieldResult.info["min_distance"]: the rollout's closest distance
 
     def __init__(self, scene, dt: float = 0.1, config: LearnedBackupConfig | None = None, backup=None):
         if backup is None:

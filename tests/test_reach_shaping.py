@@ -76,8 +76,9 @@ def test_shaping_config_is_checked_and_keeps_old_hashes():
                 base.replace(**{name: bad})
     with pytest.raises(ValueError, match="reach_bonus.*velocity"):
         base.replace(task="velocity", reach_bonus=5.0)
-    with pytest.raises(ValueError, match="braking_penalty.*kinematic"):
+    with pytest.raises(ValueError, match=r"braking_penalty.*\(braking, learned_backup\), got shield 'kinematic'"):
         base.replace(shield="kinematic", braking_penalty=0.5)
+    assert base.replace(shield="learned_backup", scene="space", braking_penalty=0.5).braking_penalty == 0.5
     with pytest.raises(ValueError, match="reach shaping"):
         tasks.term_names("velocity", None, ("reach_bonus",))
 

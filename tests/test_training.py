@@ -361,3 +361,8 @@ def test_lam_sets_gae_lambda_and_is_checked():
     for bad in ("1.5", "-0.1", "nan"):
         with pytest.raises(ValueError, match="lam"):
             config("--lam", bad)
+    from benchmark.training.human import HumanTrainConfig  # the human's training shares the PPO layout
+
+    assert HumanTrainConfig().ppo()["algorithm"]["lam"] == 0.95
+    with pytest.raises(ValueError, match="lam"):
+        HumanTrainConfig(lam=1.5)

@@ -139,9 +139,10 @@ class EnvConfig:
                 raise ValueError(f"{name} must be a number >= 0, got {value!r}")
             if value and self.task != "reach":
                 raise ValueError(f"{name}: a shaping term of the reach task's reward, got task {self.task!r}")
-        if self.braking_penalty and self.shield not in registry.CLOSEST_DISTANCE_SHIELDS:
+        if self.braking_penalty and not registry.reports_min_distance(self.shield):
+            reporting = ", ".join(name for name in registry.SHIELDS if registry.reports_min_distance(name))
             raise ValueError(f"braking_penalty: the shield must report its rollout's closest distance "
-                             f"({', '.join(registry.CLOSEST_DISTANCE_SHIELDS)}), got shield {self.shield!r}")
+                             f"({reporting}), got shield {self.shield!r}")
         if self.reward_on not in ("actual", "setpoints"):
             raise ValueError(f"unknown reward_on {self.reward_on!r}; valid: actual, setpoints")
         if self.shield_config is not None:

@@ -92,7 +92,8 @@ class BatchedEnv:
         self.num_arms = len(self.tips)
         self.num_targets = 0 if self.task != "reach" else \
             (self.num_arms if self.targets_mode == "simultaneous" else 1)
-        self.reward_terms = tasks.term_names(self.task, self.penalty, tasks.shaping_terms(config))
+        self._shaping = tasks.shaping_terms(config)  # the reach shaping terms turned on, after the task's own
+        self.reward_terms = tasks.term_names(self.task, self.penalty, self._shaping)
         # the task's own state and phases (basketball: the hoop and the balls, benchmark.envs.basketball)
         self.task_state = None
         if self.task == "basketball":
@@ -355,14 +356,13 @@ class BatchedEnv:
 
     def _reach_shaping(self, reached: wp.array, decision: ShieldResult, reward: wp.array):
         """The reach shaping terms that the config turns on (benchmark.envs.tasks.reach_shaping_kernel)."""
-        c = self.config
-        shaping = tasks.shaping_terms(c)
-        if not shaping:
+        if not self._shaping:
             return
+        c = self.config
         min_distance = decision.info["min_distance"] if c.braking_penalty else self._no_distance
         wp.launch(tasks.reach_shaping_kernel, dim=self.num_worlds,
                   inputs=[reached, self._policy_action, min_distance, float(c.reach_bonus), float(c.action_penalty),
-                          float(c.braking_penalty), len(self.reward_terms) - len(shaping)],
+                          float(c.braking_penalty), len(self.reward_terms) - len(self._shaping)],
                   outputs=[reward, self.state.term_sums], device=self.device)
 
     def _get_observations(self) -> wp.array:

@@ -21,6 +21,12 @@ def training_bookkeeping(scene: str, choice: str = "auto", task: str = "reach") 
     return "host" if scene_spec(scene).moving or task in ("backup", "basketball") else "device"
 
 
+def check_lam(lam) -> None:
+    """GAE's lambda: a number in [0, 1] (a clear error otherwise; NaN is refused)."""
+    if isinstance(lam, bool) or not (isinstance(lam, (int, float)) and 0 <= lam <= 1):
+        raise ValueError(f"lam must be in [0, 1], got {lam!r}")
+
+
 def check_std_bounds(min_std, init_std: float, max_std) -> None:
     """The action noise's bounds: each a positive number or None, the initial noise within them (clear errors)."""
     for name, value in (("min_std", min_std), ("max_std", max_std)):
@@ -81,8 +87,7 @@ class TrainConfig:
             raise ValueError(f"entropy_coef must be a number >= 0, got {self.entropy_coef!r}")
         if not (0 < self.gamma <= 1):
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
-        if isinstance(self.lam, bool) or not (isinstance(self.lam, (int, float)) and 0 <= self.lam <= 1):
-            raise ValueError(f"lam must be in [0, 1], got {self.lam!r}")
+        check_lam(self.lam)
         if not isinstance(self.init_from, str):
             raise ValueError(f"init_from must be a policy file's path or empty, got {self.init_from!r}")
         if not self.hidden or not all(isinstance(h, int) and h >= 1 for h in self.hidden):

@@ -71,9 +71,10 @@ class HumanTrainConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
-        from benchmark.training.config import check_std_bounds
+        from benchmark.training.config import check_lam, check_std_bounds
 
         check_std_bounds(self.min_std, self.init_std, self.max_std)
+        check_lam(self.lam)
 
     @property
     def env_steps_per_iteration(self) -> int:
