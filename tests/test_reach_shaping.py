@@ -12,7 +12,7 @@ from benchmark.envs.config import REACH_SHAPING
 def _reference(reached, action, min_distance, bonus, action_weight, braking_weight):
     """float64 NumPy reference: the terms (W, 3) in column order (zero where a weight is 0) and their sum."""
     bonus_term = bonus * reached.sum(axis=1).astype(np.float64)
-    largest = np.minimum(np.abs(action.astype(np.float64)), 1.0).max(axis=1)
+    largest = np.minimum(np.abs(np.nan_to_num(action.astype(np.float64), nan=1.0)), 1.0).max(axis=1)
     x = np.clip((largest - 0.95) / 0.05, 0.0, 1.0)
     action_term = -action_weight * x ** 2
     d = min_distance.astype(np.float64)
@@ -29,6 +29,7 @@ def test_shaping_kernel_matches_a_float64_reference_on_fresh_random_inputs(weigh
     reached = (rng.random((W, K)) < 0.3).astype(np.int32)
     action = rng.uniform(-1.3, 1.3, (W, J)).astype(np.float32)  # beyond +-1 counts as 1 (the mapping clips)
     action[: W // 3] *= 0.9  # some worlds with no action near the bounds
+    action[5:W // 3:23, 3] = np.nan  # fail closed: an action that is not a number is penalised in full
     min_distance = rng.uniform(-0.02, 0.12, W).astype(np.float32)
     min_distance[::17] = np.nan  # fail closed: a distance that is not a number is penalised in full
     base = rng.normal(size=W).astype(np.float32)  # the reward so far (eq. 4.10): the terms are added to it

@@ -160,7 +160,11 @@ def reach_shaping_kernel(reached: wp.array2d(dtype=wp.int32), action: wp.array2d
     if action_weight > 0.0:
         largest = float(0.0)
         for j in range(action.shape[1]):
-            largest = wp.max(largest, wp.min(wp.abs(action[w, j]), 1.0))
+            a = action[w, j]
+            if a != a:  # fail closed: an action that is not a number (never executed) is penalised in full
+                largest = 1.0
+            else:
+                largest = wp.max(largest, wp.min(wp.abs(a), 1.0))
         x = wp.max(largest - ACTION_PENALTY_FROM, 0.0) / (1.0 - ACTION_PENALTY_FROM)
         r = action_weight * x * x
         term_sums[w, column] = term_sums[w, column] - r
