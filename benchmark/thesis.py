@@ -88,6 +88,7 @@ class Ablation:
 
 _TORQUE_60 = (("measure_torque", True), ("torque_limit_scale", 0.6))  # Table 4.5: tau_max reduced by 40 %
 _TORQUE_CHECK_60 = (("torque_check", True), ("torque_scale", 0.6))
+_TORQUE_CHECK_FULL = (("torque_check", True),)  # at tau_max: no setpoints that need more than a drive gives
 _ACTUAL = (("fidelity", "dynamic"),)  # "actual values": the robot simulated with its drives, judged as it moves
 _UNSHIELDED = "an agent trained with the kinematic shield only (no collision avoidance), reward on the actual " \
               "robot (dynamic fidelity)"
@@ -110,6 +111,15 @@ TABLE_4_4 = (  # ARMAR-6, simultaneous targets
              env_options=_ACTUAL, needs=_UNSHIELDED + ", action noise bounded"),
     Ablation("trained and evaluated with collision avoidance, actual values", "armar6", "simultaneous",
              "armar6-simultaneous-braking-dynamic-s0", "braking", 2.01, 0.0, 9.1, env_options=_ACTUAL,
+             needs="an agent trained behind the braking shield under dynamic fidelity, reward on the actual robot"),
+    # ours, not in the thesis: the braking shield checks the setpoints (1 cm safety distance); the actual robot
+    # keeps to them only while its drives can give the torques the setpoints need, and a saturated drive lags by
+    # up to 19 cm (results/diagnostics/dynamic_tracking_margin.txt). With the torque check at tau_max no candidate
+    # that needs more is executed, so the 1 cm covers the actual robot too; this agent never met the check in
+    # training
+    Ablation("ours: trained with collision avoidance, evaluated with collision avoidance and the torque check "
+             "(tau_max), actual values", "armar6", "simultaneous", "armar6-simultaneous-braking-dynamic-s0",
+             "braking", None, None, None, shield_options=_TORQUE_CHECK_FULL, env_options=_ACTUAL,
              needs="an agent trained behind the braking shield under dynamic fidelity, reward on the actual robot"),
     Ablation("trained and evaluated with collision avoidance, setpoints", "armar6", "simultaneous",
              "armar6-simultaneous-braking-s0", "braking", 2.20, 0.0, 7.0),
@@ -338,6 +348,28 @@ def _shaping_note(policy: Path) -> str:
     return f", shaped ({' / '.join(f'{w:g}' for w in weights)})" if any(weights) else ""
 
 
+_TRACKING_NOTE = (
+    "The braking shield checks the setpoints with a 1 cm safety distance. On actual values that holds for the robot "
+    "only while it follows its setpoints within 1 cm: the column \"largest tracking deviation\" gives the largest "
+    "displacement of any capsule of the actual robot from its setpoints over the row's episodes, and the share of "
+    "decision steps in which a drive saturated. A saturated drive lags by many centimetres, and then a collision of "
+    "the actual robot is possible behind the shield (`results/diagnostics/dynamic_tracking_margin.txt`: a candidate "
+    "agent collided in 1 of 300 episodes). The row \"... and the torque check (tau_max)\" (not in the thesis) "
+    "executes no candidate whose setpoints need more than the drives' torque limits, so the drives follow the "
+    "setpoints and the 1 cm covers the actual robot as well.")
+
+
+def _tracking_text(ours: dict) -> str:
+    """Table 4.4's tracking column: '12.3 cm, 4.5 % saturated' on actual values, '-' on the setpoints."""
+    deviation, saturation = ours.get("tracking_deviation"), ours.get("torque_saturation")
+    if ours.get("fidelity") != "dynamic" or deviation is None or math.isnan(float(deviation)):
+        return "-"
+    text = f"{100 * float(deviation):.2f} cm"
+    if saturation is not None and not math.isnan(float(saturation)):
+        text += f", {100 * float(saturation):.1f} % saturated"
+    return text
+
+
 def _ablation_markdown(table: str, results: list[dict]) -> str:
     third, column = THIRD_COLUMN[table]
     what = {"4.4": "ARMAR-6 with simultaneous targets, with and without the braking shield in training and "
@@ -354,9 +386,10 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
              f"`shieldbench thesis --table {table}`. An agent marked \"shaped (bonus / action / braking)\" trained on "
              "eq. 4.10 plus the reach shaping of the thesis' own agents (`results/diagnostics/reach_shaping.md`).",
              "",
+             *([_TRACKING_NOTE, ""] if table == "4.4" else []),
              f"| configuration | target points/s: thesis / ours | episodes with collision: thesis / ours | {third}: "
-             "thesis / ours | agent (ours) |",
-             "| --- | --- | --- | --- | --- |"]
+             "thesis / ours | " + ("largest tracking deviation (ours) | " if table == "4.4" else "") + "agent (ours) |",
+             "| --- | --- | --- | --- | --- |" + (" --- |" if table == "4.4" else "")]
     pct = lambda x: "-" if x is None else f"{x:.1f} %"  # noqa: E731
     rate = lambda x: "-" if x is None else f"{x:.2f}"  # noqa: E731
     for e in results:
@@ -365,7 +398,8 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
             missing = f"{row.needs} (`results/policies/{row.agent}/`)" if row.needs else \
                 f"no policy in results/policies/{row.agent}/"
             lines.append(f"| {row.label} | {rate(row.thesis_targets)} / - | {pct(row.thesis_collisions_pct)} / - | "
-                         f"{pct(row.thesis_third_pct)} / - | not trained yet: {missing} |")
+                         f"{pct(row.thesis_third_pct)} / - | " + ("- | " if table == "4.4" else "") +
+                         f"not trained yet: {missing} |")
             continue
         mine = ours[column]
         mine = "-" if mine is None or (isinstance(mine, float) and math.isnan(mine)) else f"{100 * mine:.1f} %"
@@ -374,7 +408,8 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
         agent = row.agent if row.agent == "random" else f"`{row.agent}`{_shaping_note(e['policy'])}"
         lines.append(f"| {row.label} | {rate(row.thesis_targets)} / {ours['targets_per_second']:.2f} | "
                      f"{pct(row.thesis_collisions_pct)} / {100 * ours['collision_any']:.1f} % | "
-                     f"{pct(row.thesis_third_pct)} / {mine} | {agent} |")
+                     f"{pct(row.thesis_third_pct)} / {mine} | " +
+                     (f"{_tracking_text(ours)} | " if table == "4.4" else "") + f"{agent} |")
     return "\n".join(lines) + "\n"
 
 

@@ -238,9 +238,12 @@ def test_ablation_tables_evaluate_committed_agents_and_name_what_is_missing(tmp_
     from benchmark import thesis
 
     missing = thesis.evaluate("4.4", tmp_path, root=tmp_path / "no_policies", episodes=4, worlds=4)
-    assert [e["ours"] is None for e in missing] == [False] + [True] * 6  # random needs no policy
+    assert [e["ours"] is None for e in missing] == [False] + [True] * 7  # random needs no policy
     text = thesis.markdown("4.4", missing)
-    assert text.count("not trained yet") == 6 and "dynamic fidelity" in text
+    assert text.count("not trained yet") == 7 and "dynamic fidelity" in text
+    # the tracking column: '-' on the setpoints and where nothing is trained, one cell in every row
+    assert "| random agent, no collision avoidance | 0.01 / " in text and all(
+        line.count("|") == 7 for line in text.splitlines() if line.startswith("| "))
     row = missing[0]["ours"]
     assert row["policy"] == "random" and row["episodes"] == 4 and row["shield"] == "kinematic"
     assert "| random agent, no collision avoidance | 0.01 / " in text
@@ -366,3 +369,18 @@ def test_lam_sets_gae_lambda_and_is_checked():
     assert HumanTrainConfig().ppo()["algorithm"]["lam"] == 0.95
     with pytest.raises(ValueError, match="lam"):
         HumanTrainConfig(lam=1.5)
+
+
+def test_table_4_4_states_how_far_the_actual_robot_strays_from_its_setpoints():
+    """The tracking column of Table 4.4 reads a result row's largest tracking deviation and saturation share on
+    actual values, and says '-' on the setpoints (kinematic fidelity) or where the deviation was not measured."""
+    from benchmark import thesis
+
+    actual = {"fidelity": "dynamic", "tracking_deviation": 0.1914, "torque_saturation": 0.0452}
+    assert thesis._tracking_text(actual) == "19.14 cm, 4.5 % saturated"
+    assert thesis._tracking_text(actual | {"torque_saturation": float("nan")}) == "19.14 cm"
+    assert thesis._tracking_text(actual | {"fidelity": "kinematic"}) == "-"
+    assert thesis._tracking_text(actual | {"tracking_deviation": float("nan")}) == "-"
+    checked = [r for r in thesis.TABLE_4_4 if dict(r.shield_options).get("torque_check")]
+    assert len(checked) == 1 and dict(checked[0].env_options) == {"fidelity": "dynamic"}
+    assert dict(checked[0].shield_options).get("torque_scale", 1.0) == 1.0  # the drives' own limits
