@@ -121,6 +121,11 @@ TABLE_4_4 = (  # ARMAR-6, simultaneous targets
              "(tau_max), actual values", "armar6", "simultaneous", "armar6-simultaneous-braking-dynamic-s0",
              "braking", None, None, None, shield_options=_TORQUE_CHECK_FULL, env_options=_ACTUAL,
              needs="an agent trained behind the braking shield under dynamic fidelity, reward on the actual robot"),
+    Ablation("ours: trained and evaluated with collision avoidance and the torque check (tau_max), actual values",
+             "armar6", "simultaneous", "armar6-simultaneous-braking-dynamic-torque-s0", "braking", None, None, None,
+             shield_options=_TORQUE_CHECK_FULL, env_options=_ACTUAL,
+             needs="an agent trained behind the braking shield with the torque check at tau_max under dynamic "
+                   "fidelity, reward on the actual robot (scripts/gpu_jobs/2026-12-22-s20.txt)"),
     Ablation("trained and evaluated with collision avoidance, setpoints", "armar6", "simultaneous",
              "armar6-simultaneous-braking-s0", "braking", 2.20, 0.0, 7.0),
 )
@@ -364,7 +369,7 @@ def _tracking_text(ours: dict) -> str:
     deviation, saturation = ours.get("tracking_deviation"), ours.get("torque_saturation")
     if ours.get("fidelity") != "dynamic" or deviation is None or math.isnan(float(deviation)):
         return "-"
-    text = f"{100 * float(deviation):.2f} cm"
+    text = f"{100 * float(deviation):.3g} cm"  # three digits: 18.8 cm as well as 0.00291 cm
     if saturation is not None and not math.isnan(float(saturation)):
         text += f", {100 * float(saturation):.1f} % saturated"
     return text

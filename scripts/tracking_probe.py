@@ -67,14 +67,14 @@ def main():
     report(f"{args.policy}, braking shield {options or 'defaults'}, {args.worlds} episodes of 8 s (seed 0)")
     report(f"  target points/s {np.mean(targets):.3f}, adjustment rate {100 * np.mean(adjusted):.1f} %, decision "
            f"steps with a saturated drive {100 * np.mean(saturation):.2f} %")
-    cm = lambda q: f"{100 * np.quantile(deviation, q):.2f}"  # noqa: E731
+    cm = lambda q: f"{100 * np.quantile(deviation, q):.3g}"  # noqa: E731
     report(f"  tracking deviation (cm): largest {cm(1.0)}, 99 % {cm(.99)}, 90 % {cm(.9)}, median {cm(.5)}")
     report(f"  episodes with a collision: {len(collided)} of {args.worlds}")
     for e in collided:
         kinds = ", ".join(k for k, hit in e.collision.items() if hit)
         report(f"    world {e.world}: {kinds} at {e.time_until_collision:.1f} s, closest "
                f"{', '.join(f'{k} {100 * v:.2f} cm' for k, v in e.closest_per_category.items() if v < 100)}, "
-               f"that episode's largest tracking deviation {100 * e.tracking_deviation:.2f} cm")
+               f"that episode's largest tracking deviation {100 * e.tracking_deviation:.3g} cm")
     report.save(args.out, append=args.append)
 
 

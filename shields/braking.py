@@ -7,6 +7,11 @@ robot comes to rest within `max_braking_time`, and, with `torque_check`, the inv
 setpoints, sampled `torque_checks_per_step` times per step, stay within `torque_scale` x tau_max. Safe: the candidate is executed (and its braking trajectory is
 the backup from then on). Unsafe: the next step of the backup braking trajectory is executed instead (eq. 4.1).
 
+What it guarantees is the setpoints' safety distance. A robot that tracks its setpoints with drives (dynamic
+fidelity) is covered only while it stays within that distance of them: with `torque_check` at tau_max no executed
+setpoints need more torque than the drives have, and the tracked robot keeps to them (0.003 cm measured); without
+it a saturated drive lags by up to 19 cm (results/diagnostics/dynamic_tracking_margin.txt, Table 4.4).
+
 The braking trajectory is a feedback law of each joint's own state (the kinematic shield's braking step with the
 braking limits, clipped into the full limits' safe range), so "the stored braking trajectory" needs no storage:
 from any state on it, the law reproduces exactly the trajectory checked one step earlier.

@@ -238,9 +238,9 @@ def test_ablation_tables_evaluate_committed_agents_and_name_what_is_missing(tmp_
     from benchmark import thesis
 
     missing = thesis.evaluate("4.4", tmp_path, root=tmp_path / "no_policies", episodes=4, worlds=4)
-    assert [e["ours"] is None for e in missing] == [False] + [True] * 7  # random needs no policy
+    assert [e["ours"] is None for e in missing] == [False] + [True] * 8  # random needs no policy
     text = thesis.markdown("4.4", missing)
-    assert text.count("not trained yet") == 7 and "dynamic fidelity" in text
+    assert text.count("not trained yet") == 8 and "dynamic fidelity" in text
     # the tracking column: '-' on the setpoints and where nothing is trained, one cell in every row
     assert "| random agent, no collision avoidance | 0.01 / " in text and all(
         line.count("|") == 7 for line in text.splitlines() if line.startswith("| "))
@@ -311,7 +311,7 @@ def test_table_4_3_states_the_spread_over_seeds_and_dynamic_agents_have_their_ow
     assert thesis.policy_name(env | {"fidelity": "dynamic"}) == "armar6-simultaneous-braking-dynamic-s0"
     assert {r.agent for r in thesis.TABLE_4_4 if dict(r.env_options).get("fidelity") == "dynamic"} == {
         "armar6-simultaneous-kinematic-dynamic-s0", "armar6-simultaneous-kinematic-dynamic-bounded-s0",
-        "armar6-simultaneous-braking-dynamic-s0"}
+        "armar6-simultaneous-braking-dynamic-s0", "armar6-simultaneous-braking-dynamic-torque-s0"}
 
 
 def test_learning_curves_skip_iterations_in_which_no_episode_ended(tmp_path):
@@ -377,10 +377,11 @@ def test_table_4_4_states_how_far_the_actual_robot_strays_from_its_setpoints():
     from benchmark import thesis
 
     actual = {"fidelity": "dynamic", "tracking_deviation": 0.1914, "torque_saturation": 0.0452}
-    assert thesis._tracking_text(actual) == "19.14 cm, 4.5 % saturated"
-    assert thesis._tracking_text(actual | {"torque_saturation": float("nan")}) == "19.14 cm"
+    assert thesis._tracking_text(actual) == "19.1 cm, 4.5 % saturated"
+    assert thesis._tracking_text(actual | {"torque_saturation": float("nan")}) == "19.1 cm"
+    assert thesis._tracking_text(actual | {"tracking_deviation": 2.91e-5}) == "0.00291 cm, 4.5 % saturated"
     assert thesis._tracking_text(actual | {"fidelity": "kinematic"}) == "-"
     assert thesis._tracking_text(actual | {"tracking_deviation": float("nan")}) == "-"
     checked = [r for r in thesis.TABLE_4_4 if dict(r.shield_options).get("torque_check")]
-    assert len(checked) == 1 and dict(checked[0].env_options) == {"fidelity": "dynamic"}
-    assert dict(checked[0].shield_options).get("torque_scale", 1.0) == 1.0  # the drives' own limits
+    assert len(checked) == 2 and all(dict(r.env_options) == {"fidelity": "dynamic"} for r in checked)
+    assert all(dict(r.shield_options).get("torque_scale", 1.0) == 1.0 for r in checked)  # the drives' own limits
