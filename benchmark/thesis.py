@@ -146,6 +146,10 @@ TABLE_4_5 = (  # torque limits reduced by 40 %, judged on the setpoints' inverse
              "one_iiwa-single-braking-torque0.6-s0", "braking", None, None, None, shield_options=_TORQUE_CHECK_60,
              env_options=_TORQUE_60, needs="an agent trained behind the torque check at 0.6 tau_max "
              "(`--shield-option torque_check=true --shield-option torque_scale=0.6`)"),
+    Ablation("ours: two iiwas, alternating, trained and evaluated with the torque check", "two_iiwas", "alternating",
+             "two_iiwas-alternating-braking-torque0.6-s0", "braking", None, None, None,
+             shield_options=_TORQUE_CHECK_60, env_options=_TORQUE_60,
+             needs="an agent trained behind the torque check at 0.6 tau_max (scripts/gpu_jobs/2026-12-22-s20.txt)"),
 )
 
 

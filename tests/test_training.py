@@ -251,7 +251,7 @@ def test_ablation_tables_evaluate_committed_agents_and_name_what_is_missing(tmp_
     torque = thesis.markdown("4.5", thesis.evaluate("4.5", tmp_path, root=tmp_path / "no_policies"))
     assert ("| ours: one iiwa trained and evaluated with the torque check | - / - | - / - | - / - | not trained yet: "
             "an agent trained behind the torque check") in torque
-    assert torque.count("not trained yet") == 5 and "| one iiwa: trained considering collisions, evaluated " \
+    assert torque.count("not trained yet") == 6 and "| one iiwa: trained considering collisions, evaluated " \
         "with the torque check | 1.03 / - | 0.0 % / - | 0.0 % / - |" in torque
 
 
