@@ -58,10 +58,12 @@ def grid(dampings=DAMPINGS, influences=INFLUENCE_DISTANCES, safeties=SAFETY_DIST
 
 def run_setting(scene: str, setting: Setting, policy: str, episodes: int, worlds: int, episode_seconds: float,
                 seed: int = 0, device: str = "cpu") -> dict:
-    """One sweep row: the first `episodes // worlds` episodes of every world (not biased to short ones)."""
+    """One sweep row: each world's first episodes, as every evaluation counts them (`FirstEpisodes`: not biased to
+    the short ones)."""
     from benchmark import registry
     from benchmark.agents import make_policy
     from benchmark.envs import make_env
+    from benchmark.envs.episodes import FirstEpisodes
     from benchmark.runner import RunConfig, provenance
 
     config = registry.shield_config("qp", **setting.options())
@@ -70,17 +72,13 @@ def run_setting(scene: str, setting: Setting, policy: str, episodes: int, worlds
     start = time.perf_counter()
     env = make_env(cfg.env.replace(seed=seed))
     act = make_policy(policy, env, seed=seed)
-    quota = max(1, episodes // worlds)
-    per_world: dict[int, list] = {w: [] for w in range(worlds)}
-    obs, done, steps = env.reset(), 0, 0
-    while done < worlds * quota:
+    first = FirstEpisodes(episodes, worlds)
+    obs, steps = env.reset(), 0
+    while not first.done:
         obs, _, _, _, info = env.step(act(obs))
         steps += 1
-        for e in info["episodes"]:
-            if len(per_world[e.world]) < quota:
-                per_world[e.world].append(e)
-                done += 1
-    eps = [e for w in range(worlds) for e in per_world[w]]
+        first.add(info["episodes"])
+    eps = first.episodes()
     mean = lambda xs: float(np.mean(xs))  # noqa: E731
     return {"scene": scene, "policy": policy, **setting.options(), "episodes": len(eps), "worlds": worlds,
             "episode_seconds": episode_seconds, "seed": seed,

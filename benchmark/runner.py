@@ -39,6 +39,7 @@ import numpy as np
 
 from benchmark import registry
 from benchmark.envs.config import EnvConfig
+from benchmark.envs.episodes import FirstEpisodes
 from benchmark.version import BENCHMARK_VERSION
 
 FIELDS = ("scene", "task", "targets", "shield", "shield_config", "policy", "seed", "episodes", "fidelity",
@@ -215,19 +216,14 @@ def run_row(cfg: RunConfig, seed: int, progress=None) -> dict:
 
     env = make_env(cfg.env.replace(seed=seed))
     policy = make_policy(cfg.policy, env, seed=seed)
-    quota = -(-cfg.episodes // cfg.worlds)
-    per_world: dict[int, list] = {w: [] for w in range(cfg.worlds)}
+    first = FirstEpisodes(cfg.episodes, cfg.worlds)
     obs = env.reset()
-    done = 0
-    while done < cfg.worlds * quota:
+    while not first.done:
         obs, _, _, _, info = env.step(policy(obs))
-        for e in info["episodes"]:
-            if len(per_world[e.world]) < quota:
-                per_world[e.world].append(e)
-                done += 1
+        first.add(info["episodes"])
         if progress is not None:
-            progress(done, cfg.worlds * quota)
-    episodes = [e for w in range(cfg.worlds) for e in per_world[w]][: cfg.episodes]
+            progress(first.kept, cfg.worlds * first.quota)
+    episodes = first.episodes()
     wp.synchronize()
     collided = [e for e in episodes if any(e.collision.values())]
     mean = lambda xs: float(np.mean(xs)) if len(xs) else math.nan  # noqa: E731

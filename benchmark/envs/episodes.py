@@ -98,3 +98,53 @@ class Episodes:
 
     def __iter__(self):
         return (self[i] for i in range(len(self)))
+
+
+class FirstEpisodes:
+    """Each world's first ceil(episodes / worlds) episodes, and of those the first `episodes` in world order: how
+    every evaluation counts its episodes (`benchmark.runner`, the risk study, the QP sweep). Counting the first
+    episodes to end instead would over-count the collided ones, which end early.
+
+        first = FirstEpisodes(episodes=900, worlds=300)
+        while not first.done:
+            ...; first.add(info["episodes"])
+        episodes = first.episodes()
+    """
+
+    def __init__(self, episodes: int, worlds: int):
+        if int(episodes) != episodes or int(worlds) != worlds or episodes < 1 or worlds < 1:
+            raise ValueError(f"FirstEpisodes: episodes and worlds must be integers >= 1, got {episodes} and {worlds}")
+        self.wanted, self.worlds = int(episodes), int(worlds)
+        self.quota = -(-self.wanted // self.worlds)
+        self._count = np.zeros(self.worlds, np.int64)  # episodes kept so far, per world
+        # per step with kept episodes: their worlds, each one's count before it, the step's Episodes, their rows
+        self._kept: list[tuple[np.ndarray, np.ndarray, Episodes, np.ndarray]] = []
+
+    @property
+    def done(self) -> bool:
+        return bool((self._count >= self.quota).all())
+
+    @property
+    def kept(self) -> int:
+        """Episodes kept so far (of worlds x quota)."""
+        return int(self._count.sum())
+
+    def add(self, ended: Episodes) -> None:
+        """Keep those of one step's finished episodes whose world has not had its quota yet (a world ends at most
+        one episode per step)."""
+        if not len(ended):
+            return
+        world = np.asarray(ended.world, np.int64)
+        if np.unique(world).size != world.size:
+            raise ValueError("FirstEpisodes.add: a world ended two episodes in one step")
+        keep = np.nonzero(self._count[world] < self.quota)[0]
+        if keep.size:
+            self._kept.append((world[keep], self._count[world[keep]].copy(), ended, keep))
+            self._count[world[keep]] += 1
+
+    def episodes(self) -> list[Episode]:
+        """The kept episodes in world order (each world's in the order they ended), the first `episodes` of them."""
+        rows = [(int(w), int(n), batch, int(i)) for worlds, counts, batch, index in self._kept
+                for w, n, i in zip(worlds, counts, index)]
+        rows.sort(key=lambda r: (r[0], r[1]))
+        return [batch[i] for _, _, batch, i in rows[: self.wanted]]

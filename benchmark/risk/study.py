@@ -564,23 +564,20 @@ def evaluate_shielded(scene: str, agent: str, shield: str, options: dict, episod
     early)."""
     from benchmark.agents import make_policy
     from benchmark.envs import make_env
+    from benchmark.envs.episodes import FirstEpisodes
 
     env = make_env(scene, task="reach", shield=shield, num_worlds=worlds, seed=seed, device=device,
                    shield_options=options or None)
     env.keep_finished = False
     policy = make_policy(agent, env, seed=seed + 1)
-    quota = -(-int(episodes) // worlds)
-    per_world = [[] for _ in range(worlds)]  # (target points/s, adjustment rate, collided) of its episodes
+    first = FirstEpisodes(int(episodes), worlds)
     obs = env.observe()
-    while min(len(p) for p in per_world) < quota:
+    while not first.done:
         obs, _, _, _, info = env.step(policy(obs))
-        e = info["episodes"]
-        if len(e):
-            tps = e.targets_per_second_per_arm.sum(axis=1)
-            for k, w in enumerate(e.world):
-                if len(per_world[w]) < quota:
-                    per_world[w].append((tps[k], e.adjustment_rate[k], bool(e.collided[k].any())))
-    tps, adj, hit = (np.array(v, float) for v in zip(*[r for p in per_world for r in p][:episodes]))
+        first.add(info["episodes"])
+    kept = first.episodes()
+    tps, adj, hit = (np.array(v, float) for v in zip(*[(e.targets_per_second, e.adjustment_rate,
+                                                         any(e.collision.values())) for e in kept]))
     return {"episodes": int(len(tps)), "targets_per_second": float(tps.mean()), "adjustment_rate": float(adj.mean()),
             "collision_share": float(hit.mean()), "count": EPISODE_COUNT}
 
