@@ -211,23 +211,18 @@ def collision_free_share(scene: str, agent: str, episodes: int = 1000, seed: int
     2026-12-20, favours collisions: a collided episode ends early, so the world's next one ends, and is counted,
     before the collision-free episodes of other worlds reach their 2 s.)"""
     from benchmark.envs import make_env
+    from benchmark.envs.episodes import FirstEpisodes
 
     env = make_env(scene, task="backup", shield="kinematic", num_worlds=worlds, seed=seed, device=device,
                    episode_seconds=2.0, judge_samples=judge_samples, **observed_as(agent))
     policy = _agent(agent, env, seed + 1)
-    per_world = -(-int(episodes) // worlds)
-    counted = np.zeros(worlds, int)
-    free = 0
+    first = FirstEpisodes(int(episodes), worlds)
     obs = env.observe()
     env.keep_finished = False
-    while (counted < per_world).any():
+    while not first.done:
         obs, _, _, _, info = env.step(policy(obs))
-        ended = info["episodes"]
-        for k, w in enumerate(ended.world):
-            if counted[w] < per_world:
-                counted[w] += 1
-                free += int(not ended.collided[k].any())
-    return free / counted.sum()
+        first.add(info["episodes"])
+    return float(np.mean([not any(e.collision.values()) for e in first.episodes()]))
 
 
 def hits_by_link(scene: str, agent: str, worlds: int = 250, steps: int = 60, seed: int = 5) -> dict:
