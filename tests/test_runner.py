@@ -92,6 +92,21 @@ def test_cli_run_and_unknown_names(tmp_path):
     assert result.exit_code == 2 and "unknown scene 'moon'" in result.output
 
 
+def test_cli_run_says_what_the_braking_shield_covers_on_actual_values(tmp_path):
+    """Under dynamic fidelity the braking shield without its torque check covers the setpoints only: `run` says so
+    before it runs, and not once the torque check is on (nor under kinematic fidelity)."""
+    base = ["run", "--scene", "one_iiwa", "--shield", "braking", "--policy", "random", "--episodes", "1",
+            "--seeds", "0", "--worlds", "1", "--episode-seconds", "0.2", "--out", str(tmp_path)]
+    note = "a saturated drive can carry the actual robot past its safety distance"
+    result = CliRunner().invoke(app, base + ["--fidelity", "dynamic"])
+    assert result.exit_code == 0, result.output
+    assert note in " ".join(result.output.split())
+    checked = CliRunner().invoke(app, base + ["--fidelity", "dynamic", "--shield-option", "torque_check=true"])
+    assert checked.exit_code == 0, checked.output
+    assert note not in " ".join(checked.output.split())
+    assert note not in " ".join(CliRunner().invoke(app, base).output.split())
+
+
 def test_ab_worktrees_are_named_by_the_commit_they_hold(tmp_path):
     """`benchmark.perf.ab`: HEAD~1 today is another commit than HEAD~1 after the next commit, so a worktree is
     found again by its resolved hash, never by the name it was asked for."""

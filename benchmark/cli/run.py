@@ -95,6 +95,12 @@ def run_cmd(
     except ValueError as err:
         fail(str(err))
     check_out_dir(out)
+    if fidelity == "dynamic" and any(c.shield == "braking" and not c.env.resolved_shield_config.torque_check
+                                     for c in configs):
+        console.print("note: the braking shield checks the setpoints; under dynamic fidelity a saturated drive can "
+                      "carry the actual robot past its safety distance (results/thesis/table_4_4.md). "
+                      "--shield-option torque_check=true executes only setpoints the drives can follow.",
+                      markup=False, highlight=False)
     for s in scene_list:  # a malformed or old CSV: refused before anything runs
         try:
             runner.read_rows(out / f"{s}.csv")
