@@ -363,9 +363,9 @@ _TRACKING_NOTE = (
     "displacement of any capsule of the actual robot from its setpoints over the row's episodes, and the share of "
     "decision steps in which a drive saturated. A saturated drive lags by many centimetres, and then a collision of "
     "the actual robot is possible behind the shield (`results/diagnostics/dynamic_tracking_margin.txt`: a candidate "
-    "agent collided in 1 of 300 episodes). The row \"... and the torque check (tau_max)\" (not in the thesis) "
-    "executes no candidate whose setpoints need more than the drives' torque limits, so the drives follow the "
-    "setpoints and the 1 cm covers the actual robot as well.")
+    "agent collided in 1 of 300 episodes). Behind the torque check at tau_max (the rows \"ours: ... the torque "
+    "check (tau_max)\", not in the thesis) no candidate whose setpoints need more than the drives' torque limits is "
+    "executed, so the drives follow the setpoints and the 1 cm covers the actual robot as well.")
 
 
 def _tracking_text(ours: dict) -> str:
