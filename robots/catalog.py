@@ -23,7 +23,7 @@ from robots.model import Capsule, RobotSpec
 from robots.spec import JointLimits
 
 ROBOTS_DIR = Path(__file__).resolve().parent
-ROBOT_NAMES = ("iiwa7", "armar6", "human")
+ROBOT_NAMES = ("iiwa7", "armar6", "armar6_front", "human")
 
 
 def _read_toml(path: Path) -> dict:

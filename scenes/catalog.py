@@ -56,6 +56,9 @@ class SceneSpec:
     # the categories whose pairs are checked: all by default; Table 5.3's simplified space scene checks only
     # "moving" (scenes.toml `checks`)
     checks: tuple[str, ...] = CHECKS
+    # where reach targets may lie: ((x_min, x_max), (y_min, y_max), (z_min, z_max)) in the scene's frame, m (a
+    # target is the tip of a random collision-free pose, drawn again until it lies inside); None: anywhere
+    target_box: tuple[tuple[float, float], ...] | None = None
 
 
 def _obstacle(name: str, table: dict) -> Box | Floor:
@@ -101,7 +104,20 @@ def scene_spec(name: str) -> SceneSpec:
         static=tuple(_obstacle(o, obstacles[o]) for o in s.get("static", [])),
         static_links=tuple(s["static_links"]) if "static_links" in s else None, moving=moving,
         human=None if human is None else Placement(tuple(human["position"]), float(human.get("yaw", 0.0))),
-        thesis=dict(s.get("thesis", {})), checks=checks)
+        thesis=dict(s.get("thesis", {})), checks=checks, target_box=_target_box(name, s.get("target_box")))
+
+
+def _target_box(scene: str, value) -> tuple[tuple[float, float], ...] | None:
+    if value is None:
+        return None
+    try:
+        box = tuple((float(lo), float(hi)) for lo, hi in value)
+    except (TypeError, ValueError):
+        box = ()
+    if len(box) != 3 or not all(np.isfinite(lo) and np.isfinite(hi) and lo < hi for lo, hi in box):
+        raise ValueError(f"{SCENES_FILE}: scene {scene!r}: target_box must be [[x_min, x_max], [y_min, y_max], "
+                         f"[z_min, z_max]] with finite min < max, got {value!r}")
+    return box
 
 
 def box_rotation(box: Box) -> np.ndarray:

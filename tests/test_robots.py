@@ -27,8 +27,8 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
-DOF = {"iiwa7": 7, "armar6": 17, "human": 8}
-TIPS = {"iiwa7": 1, "armar6": 2, "human": 2}
+DOF = {"iiwa7": 7, "armar6": 17, "armar6_front": 17, "human": 8}
+TIPS = {"iiwa7": 1, "armar6": 2, "armar6_front": 2, "human": 2}
 
 
 @functools.lru_cache(maxsize=None)

@@ -521,13 +521,36 @@ class BatchedEnv:
                     tips_now = self._tips_now.numpy()
                 self._new_targets(worlds, k, tips_now)
 
+    TARGET_BOX_ROUNDS = 400  # draws of a pose per world before a target box is given up as unreachable
+
+    def _target_poses(self, worlds: np.ndarray, chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Random collision-free poses for `worlds` (W, J) and their tips (W, T, 3); where the scene has a target
+        box, a world's pose is drawn again until the tip of its `chosen` arm lies in the box (the reference code's
+        rejection sampling, results/diagnostics/armar6_target_region.txt)."""
+        scene = self.scene
+        pose = scene.sample_poses(worlds=worlds, seed=int(self.rng.integers(2**31))).numpy()
+        tips = scene.tip_positions(wp.array(pose, dtype=wp.float32, device=self.device)).numpy()[:, 0]
+        box = scene.spec.target_box
+        if box is None:
+            return pose, tips
+        lo, hi = np.array(box, np.float64).T
+        todo, arms = worlds, chosen
+        for _ in range(self.TARGET_BOX_ROUNDS):
+            inside = ((tips[todo, arms] >= lo) & (tips[todo, arms] <= hi)).all(axis=-1)
+            todo, arms = todo[~inside], arms[~inside]
+            if not todo.size:
+                return pose, tips
+            again = scene.sample_poses(worlds=todo, seed=int(self.rng.integers(2**31))).numpy()
+            pose[todo] = again[todo]
+            tips[todo] = scene.tip_positions(wp.array(again, dtype=wp.float32, device=self.device)).numpy()[todo, 0]
+        raise RuntimeError(f"scene {scene.name!r}: no collision-free pose puts a tip in its target_box {box} after "
+                           f"{self.TARGET_BOX_ROUNDS} draws (worlds {todo[:5].tolist()})")
+
     def _new_targets(self, worlds: np.ndarray, k: int, tips_now: np.ndarray):
         """Target k of the given worlds: the tip of a random collision-free pose. `tips_now` (W, T, 3): where the
         tips are now (those the reward measures); the distances of eq. 4.10 and the nearest allowed tip (which the
         observation's target offset is taken from) start from them, so the next observation is already current."""
-        scene, s = self.scene, self.state
-        pose = scene.sample_poses(worlds=worlds, seed=int(self.rng.integers(2**31)))
-        tips = scene.tip_positions(pose).numpy()[:, 0]  # (W, T, 3)
+        s = self.state
         target, arm = s.target.numpy(), s.target_arm.numpy()
         if self.targets_mode == "simultaneous":
             chosen = np.full(worlds.size, k)
@@ -539,8 +562,9 @@ class BatchedEnv:
         else:
             chosen = self.rng.integers(self.num_arms, size=worlds.size)
             arm[worlds, k] = -1
+        pose, tips = self._target_poses(worlds, chosen)
         target[worlds, k] = tips[worlds, chosen]
-        s.goal_q[worlds, k] = pose.numpy()[worlds]
+        s.goal_q[worlds, k] = pose[worlds]
         s.target.assign(target)
         s.target_arm.assign(arm)
         # distances to the new targets from the current tips, and the nearest allowed tip

@@ -56,12 +56,15 @@ def _place_target(w: int, k: int, b: int, chosen: int, mode: int, bank_tips: wp.
 
 @wp.func
 def _new_target(w: int, k: int, mode: int, rng: wp.uint32, next_arm: wp.array(dtype=wp.int32),
-                bank_tips: wp.array2d(dtype=wp.vec3), tips_now: wp.array2d(dtype=wp.vec3),
+                bank_tips: wp.array2d(dtype=wp.vec3), target_index: wp.array2d(dtype=wp.int32),
+                target_count: wp.array(dtype=wp.int32), tips_now: wp.array2d(dtype=wp.vec3),
                 target: wp.array2d(dtype=wp.vec3), target_arm: wp.array2d(dtype=wp.int32),
                 d_prev: wp.array2d(dtype=wp.float32), d_init: wp.array2d(dtype=wp.float32),
                 nearest: wp.array2d(dtype=wp.vec3)) -> wp.uint32:
-    """Target k of world w from a random bank pose: the arm of the target mode (simultaneous: arm k;
-    alternating: the next in turn; single: a random one). Returns the random state, advanced."""
+    """Target k of world w from a random bank pose whose tip of the chosen arm may be a target (`target_index`,
+    `target_count`: per arm, the bank poses inside the scene's target box, or all of them): the arm of the target
+    mode (simultaneous: arm k; alternating: the next in turn; single: a random one). Returns the random state,
+    advanced."""
     n_arms = tips_now.shape[1]
     chosen = k
     state = rng
@@ -70,7 +73,7 @@ def _new_target(w: int, k: int, mode: int, rng: wp.uint32, next_arm: wp.array(dt
         next_arm[w] = next_arm[w] + 1
     elif mode == 0:
         chosen = int(wp.randu(state) % wp.uint32(n_arms))
-    b = int(wp.randu(state) % wp.uint32(bank_tips.shape[0]))
+    b = target_index[chosen, int(wp.randu(state) % wp.uint32(target_count[chosen]))]
     _place_target(w, k, b, chosen, mode, bank_tips, tips_now, target, target_arm, d_prev, d_init, nearest)
     return state
 
@@ -82,8 +85,9 @@ def books_kernel(seed: int, mode: int, num_targets: int, dt: float, reward: wp.a
                  tips_now: wp.array2d(dtype=wp.vec3), steps: wp.array(dtype=wp.int32),
                  adjusted_count: wp.array(dtype=wp.int32), collided: wp.array2d(dtype=wp.int32),
                  term_sums: wp.array2d(dtype=wp.float32), bank_q: wp.array2d(dtype=wp.float32),
-                 bank_tips: wp.array2d(dtype=wp.vec3),
-                 reward_sum: wp.array(dtype=wp.float32), reached_count: wp.array2d(dtype=wp.int32),
+                 bank_tips: wp.array2d(dtype=wp.vec3), target_index: wp.array2d(dtype=wp.int32),
+                 target_count: wp.array(dtype=wp.int32), reward_sum: wp.array(dtype=wp.float32),
+                 reached_count: wp.array2d(dtype=wp.int32),
                  next_arm: wp.array(dtype=wp.int32), target: wp.array2d(dtype=wp.vec3),
                  target_arm: wp.array2d(dtype=wp.int32), d_prev: wp.array2d(dtype=wp.float32),
                  d_init: wp.array2d(dtype=wp.float32), nearest: wp.array2d(dtype=wp.vec3),
@@ -99,7 +103,8 @@ def books_kernel(seed: int, mode: int, num_targets: int, dt: float, reward: wp.a
         for k in range(num_targets):
             if reached[w, k] != 0:
                 reached_count[w, reached_by[w, k]] = reached_count[w, reached_by[w, k]] + 1
-                rng = _new_target(w, k, mode, rng, next_arm, bank_tips, tips_now, target, target_arm, d_prev, d_init,
+                rng = _new_target(w, k, mode, rng, next_arm, bank_tips, target_index, target_count, tips_now, target,
+                                  target_arm, d_prev, d_init,
                             nearest)
     reset[w] = 0
     if terminated[w] == 0 and truncated[w] == 0:
@@ -131,7 +136,8 @@ def books_kernel(seed: int, mode: int, num_targets: int, dt: float, reward: wp.a
         tips_now[w, t] = bank_tips[s, t]
     next_arm[w] = 0
     for k in range(num_targets):
-        rng = _new_target(w, k, mode, rng, next_arm, bank_tips, tips_now, target, target_arm, d_prev, d_init,
+        rng = _new_target(w, k, mode, rng, next_arm, bank_tips, target_index, target_count, tips_now, target,
+                                  target_arm, d_prev, d_init,
                           nearest)
 
 
@@ -177,6 +183,22 @@ class DeviceBooks:
         self.bank_q = wp.array(kept, dtype=wp.float32, device=env.device)
         tips = scene.tip_positions(self.bank_q)  # (N, 1, arms)
         self.bank_tips = wp.clone(tips.reshape((kept.shape[0], env.num_arms)))
+        # per arm, the bank poses whose tip may be a target: all, or those inside the scene's target box
+        n = kept.shape[0]
+        inside = np.ones((env.num_arms, n), bool)
+        if scene.spec.target_box is not None:
+            lo, hi = np.array(scene.spec.target_box, np.float64).T
+            at = self.bank_tips.numpy().reshape(n, env.num_arms, 3).transpose(1, 0, 2)
+            inside = ((at >= lo) & (at <= hi)).all(axis=-1)
+            if not inside.any(axis=1).all():
+                raise RuntimeError(f"{scene.name}: no pose of the bank of {n} puts the tip of arm "
+                                   f"{int(np.argmin(inside.any(axis=1)))} in the target box {scene.spec.target_box}")
+        index = np.zeros((env.num_arms, n), np.int32)
+        for arm in range(env.num_arms):
+            rows = np.nonzero(inside[arm])[0]
+            index[arm, :rows.size] = rows
+        self.target_index = wp.array(index, dtype=wp.int32, device=env.device)
+        self.target_count = wp.array(inside.sum(axis=1).astype(np.int32), dtype=wp.int32, device=env.device)
 
     def step(self, reward, terminated, truncated, reached, reached_by, tips_now):
         """After a step's rewards: the books of every world, then the resets of those whose episode ended."""
@@ -193,7 +215,8 @@ class DeviceBooks:
             wp.zeros((W, env.num_arms), dtype=wp.vec3, device=env.device)
         wp.launch(books_kernel, dim=W,
                   inputs=[seed, self.mode, env.num_targets, env.dt, reward, terminated, truncated, reached, reached_by, tips_now,
-                          s.steps, s.adjusted_count, s.collided, s.term_sums, self.bank_q, self.bank_tips],
+                          s.steps, s.adjusted_count, s.collided, s.term_sums, self.bank_q, self.bank_tips,
+                          self.target_index, self.target_count],
                   outputs=[self.reward_sum, self.reached_count, self.next_arm, s.target, s.target_arm, s.d_prev,
                            s.d_init, s.nearest, self.reset_mask, self.start, self.sums], device=env.device)
         env.reset_worlds_from(self.reset_mask, self.start)
