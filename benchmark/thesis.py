@@ -63,6 +63,15 @@ TABLE_4_3 = (
     Row("ARMAR-6, single target", "armar6", "single", 1.63, (0.79, 0.84), 0.95, 1.7),
     Row("ARMAR-6, alternating", "armar6", "alternating", 1.55, (0.78, 0.77), 0.62, 1.7),
     Row("ARMAR-6, simultaneous", "armar6", "simultaneous", 2.20, (0.98, 1.22), 0.21, 7.0),
+    # ours, the same three tasks on ARMAR-6 as the thesis' reference code sets it up (scene armar6_front: the front
+    # URDF's joint limits, targets only in a box in front of the robot; results/diagnostics/armar6_target_region.txt),
+    # where the rows above draw targets all around the robot with six arm joints free
+    Row("ARMAR-6 as in the reference code (armar6_front), single target", "armar6_front", "single", 1.63,
+        (0.79, 0.84), 0.95, 1.7),
+    Row("ARMAR-6 as in the reference code (armar6_front), alternating", "armar6_front", "alternating", 1.55,
+        (0.78, 0.77), 0.62, 1.7),
+    Row("ARMAR-6 as in the reference code (armar6_front), simultaneous", "armar6_front", "simultaneous", 2.20,
+        (0.98, 1.22), 0.21, 7.0),
 )
 
 

@@ -229,7 +229,7 @@ def test_publish_copies_a_run_and_the_table_names_what_is_missing(tmp_path):
     assert json.loads((again.parent / "summary.json").read_text())["command"] == "python -m x"
     assert (again.parent / "progress.json.gz").read_bytes() == curve
     text = thesis.markdown("4.3", [{"row": row, "ours": None} for row in thesis.TABLE_4_3])
-    assert text.count("not trained yet") == 8 and "| one iiwa, single target | 1.11 / not trained yet" in text
+    assert text.count("not trained yet") == 11 and "| one iiwa, single target | 1.11 / not trained yet" in text
 
 
 def test_ablation_tables_evaluate_committed_agents_and_name_what_is_missing(tmp_path):
