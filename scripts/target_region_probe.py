@@ -19,6 +19,9 @@ from diagnostic_report import Report  # scripts/ is on sys.path when a script ru
 
 FLOOR = -0.94  # our ARMAR-6 stands on the floor at z = -0.94 (scenes/scenes.toml)
 BOX = np.array([[-0.1, 0.8], [-0.9, 0.9], [0.3 + FLOOR, 1.45 + FLOOR]])  # the reference's box 5, in our frame
+# the reference's target boxes of its iiwa agents (target_point_cartesian_range_scene 0 / 1 / 2)
+IIWA_BOXES = {"one_iiwa": [[-0.6, 0.6], [-0.8, 0.8], [0.1, 1.0]], "two_iiwas": [[-0.6, 0.6], [-0.3, 0.3], [0.1, 1.0]],
+              "three_iiwas": [[-0.4, 0.4], [-0.4, 0.4], [0.1, 1.0]]}
 
 
 def in_box(points: np.ndarray, facing: int) -> np.ndarray:
@@ -108,6 +111,12 @@ def main():
         inside = [tips[in_box(tips[:, a], facing), a] for a in range(tips.shape[1])]
         report(f"  ... of those in the box (facing {'+x' if facing > 0 else '-x'}): "
                f"{', '.join(f'{np.linalg.norm(p[1:] - p[:-1], axis=-1).mean():.2f} m' for p in inside)}")
+    for name, box in IIWA_BOXES.items():  # the reference's iiwa boxes (the table top at z = 0 there as here)
+        iiwa = scenes.make(name, num_worlds=1, fidelity="kinematic", seed=0)
+        at = iiwa.tip_positions(iiwa.sample_poses(count=3000, seed=3)).numpy()[:, 0]
+        lo, hi = np.array(box).T
+        report(f"{name}, 3000 targets as the scene draws them: in the reference's box {box}: "
+               f"{', '.join(f'{x:.3f}' for x in ((at >= lo) & (at <= hi)).all(axis=-1).mean(axis=0))} per arm")
     report(f"{args.policy}, simultaneous targets, braking shield, {args.episodes} episodes of 8 s (seed 0):")
     for facing in (None, 1, -1):
         tps, adjusted, collided = evaluate(args.policy, args.episodes, facing)
