@@ -30,52 +30,21 @@ def in_box(points: np.ndarray, facing: int) -> np.ndarray:
     return ((p >= BOX[:, 0]) & (p <= BOX[:, 1])).all(axis=-1)
 
 
-def boxed_targets(env, facing: int, max_rounds: int = 400):
-    """Make `env` draw each target k (simultaneous targets: target k belongs to arm k) until its tip lies in BOX."""
-    scene = env.scene
-    plain_sample, plain_new = scene.sample_poses, env._new_targets
-    current = {"k": None}  # the target being drawn (None: a start pose or another caller, drawn as it is)
+def evaluate(policy: str, targets: str, episodes: int, facing: int | None):
+    """Target points/s, adjustment rate and collided share of `policy` on `episodes` episodes; with `facing`, every
+    target drawn inside BOX (mirrored for facing = -1) through the scene's target box (scenes.toml `target_box`)."""
+    import dataclasses
 
-    def sample(worlds=None, seed=None, **kw):
-        if current["k"] is None or worlds is None:
-            return plain_sample(worlds=worlds, seed=seed, **kw)
-        worlds = np.asarray(worlds)
-        out = plain_sample(worlds=worlds, seed=seed, **kw).numpy()
-        todo = worlds.copy()
-        rng = np.random.default_rng(seed)
-        for _ in range(max_rounds):
-            tips = scene.tip_positions(_as_wp(out, env.device)).numpy()[:, 0]
-            todo = todo[~in_box(tips[todo, current["k"]], facing)]
-            if not todo.size:
-                return _as_wp(out, env.device)
-            again = plain_sample(worlds=todo, seed=int(rng.integers(2**31)), **kw).numpy()
-            out[todo] = again[todo]
-        raise RuntimeError(f"no pose with its tip in the box after {max_rounds} rounds")
-
-    def new_targets(worlds, k, tips_now):
-        current["k"] = k
-        try:
-            return plain_new(worlds, k, tips_now)
-        finally:
-            current["k"] = None
-
-    scene.sample_poses, env._new_targets = sample, new_targets
-
-
-def _as_wp(array, device):
-    import warp as wp
-
-    return wp.array(np.ascontiguousarray(array, np.float32), device=device)
-
-
-def evaluate(policy: str, episodes: int, facing: int | None):
     from benchmark.agents import make_policy
     from benchmark.envs import make_env
     from benchmark.envs.episodes import FirstEpisodes
 
-    env = make_env("armar6", task="reach", targets="simultaneous", shield="braking", num_worlds=episodes, seed=0)
+    env = make_env("armar6", task="reach", targets=targets, shield="braking", num_worlds=episodes, seed=0)
     if facing is not None:
-        boxed_targets(env, facing)
+        box = BOX.copy()
+        if facing < 0:
+            box[0] = -box[0][::-1]
+        env.scene.spec = dataclasses.replace(env.scene.spec, target_box=tuple(map(tuple, box)))
         env.reset()  # the first targets from the box too
     act = make_policy(f"ppo:{policy}", env, seed=0)
     first = FirstEpisodes(episodes, episodes)
@@ -90,7 +59,9 @@ def evaluate(policy: str, episodes: int, facing: int | None):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--policy", default="results/policies/armar6-simultaneous-braking-s0/policy.pt")
+    parser.add_argument("--targets", nargs="+", default=["single", "alternating", "simultaneous"],
+                        choices=["single", "alternating", "simultaneous"],
+                        help="the committed ARMAR-6 agents (results/policies/armar6-<targets>-braking-s0) to evaluate")
     parser.add_argument("--episodes", type=int, default=300, help="episodes of 8 s, one per world (default 300)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
@@ -117,13 +88,15 @@ def main():
         lo, hi = np.array(box).T
         report(f"{name}, 3000 targets as the scene draws them: in the reference's box {box}: "
                f"{', '.join(f'{x:.3f}' for x in ((at >= lo) & (at <= hi)).all(axis=-1).mean(axis=0))} per arm")
-    report(f"{args.policy}, simultaneous targets, braking shield, {args.episodes} episodes of 8 s (seed 0):")
-    for facing in (None, 1, -1):
-        tps, adjusted, collided = evaluate(args.policy, args.episodes, facing)
-        where = "the scene's targets" if facing is None else \
-            f"targets in the reference's box (facing {'+x' if facing > 0 else '-x'})"
-        report(f"  {where}: {tps:.3f} target points/s, {100 * adjusted:.1f} % adjusted, "
-               f"{100 * collided:.1f} % of the episodes collided")
+    for targets in args.targets:
+        policy = f"results/policies/armar6-{targets}-braking-s0/policy.pt"
+        report(f"{policy}, braking shield, {args.episodes} episodes of 8 s (seed 0):")
+        for facing in (None, 1, -1):
+            tps, adjusted, collided = evaluate(policy, targets, args.episodes, facing)
+            where = "the scene's targets" if facing is None else \
+                f"targets in the reference's box (facing {'+x' if facing > 0 else '-x'})"
+            report(f"  {where}: {tps:.3f} target points/s, {100 * adjusted:.1f} % adjusted, "
+                   f"{100 * collided:.1f} % of the episodes collided")
     report.save(args.out)
 
 
