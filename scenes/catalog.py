@@ -59,6 +59,9 @@ class SceneSpec:
     # where reach targets may lie: ((x_min, x_max), (y_min, y_max), (z_min, z_max)) in the scene's frame, m (a
     # target is the tip of a random collision-free pose, drawn again until it lies inside); None: anywhere
     target_box: tuple[tuple[float, float], ...] | None = None
+    # ball scenes: the band of heights about the throw sphere's centre that throws start from, (low, high) in m
+    # (scenes.toml `throw_heights`); None: anywhere on the sphere above the table top
+    throw_heights: tuple[float, float] | None = None
 
 
 def _obstacle(name: str, table: dict) -> Box | Floor:
@@ -104,7 +107,23 @@ def scene_spec(name: str) -> SceneSpec:
         static=tuple(_obstacle(o, obstacles[o]) for o in s.get("static", [])),
         static_links=tuple(s["static_links"]) if "static_links" in s else None, moving=moving,
         human=None if human is None else Placement(tuple(human["position"]), float(human.get("yaw", 0.0))),
-        thesis=dict(s.get("thesis", {})), checks=checks, target_box=_target_box(name, s.get("target_box")))
+        thesis=dict(s.get("thesis", {})), checks=checks, target_box=_target_box(name, s.get("target_box")),
+        throw_heights=_throw_heights(name, s.get("throw_heights"), moving))
+
+
+def _throw_heights(scene: str, value, moving: str | None) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    if moving != "ball":
+        raise ValueError(f"{SCENES_FILE}: scene {scene!r}: throw_heights is for ball scenes, its moving is {moving!r}")
+    try:
+        low, high = (float(x) for x in value)
+    except (TypeError, ValueError):
+        low = high = float("nan")
+    if not (np.isfinite(low) and np.isfinite(high) and -2.5 < low < high < 2.5):
+        raise ValueError(f"{SCENES_FILE}: scene {scene!r}: throw_heights must be [low, high] with -2.5 < low < high "
+                         f"< 2.5 (m about the throw sphere's centre, radius 2.5 m), got {value!r}")
+    return low, high
 
 
 def _target_box(scene: str, value) -> tuple[tuple[float, float], ...] | None:

@@ -49,7 +49,7 @@ def twins(env, k: int, seed: int):
 
     from benchmark.envs import make_env
 
-    big = make_env("ball", num_worlds=env.num_worlds * k, seed=seed + 1, **EPISODE)
+    big = make_env(env.scene.name, num_worlds=env.num_worlds * k, seed=seed + 1, **EPISODE)
     for name in ("q", "qd", "qdd"):
         getattr(big.state, name).assign(np.repeat(getattr(env.state, name).numpy(), k, axis=0))
     src, dst = env.scene.moving, big.scene.moving
@@ -63,6 +63,8 @@ def twins(env, k: int, seed: int):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scene", default="ball", help="a ball scene (ball, or ball_level: throws from a band of "
+                        "heights)")
     parser.add_argument("--worlds", type=int, default=500)
     parser.add_argument("--sequences", type=int, default=64, help="open-loop action sequences per world (K)")
     parser.add_argument("--agent", action="append", default=None,
@@ -82,10 +84,10 @@ def main():
     runs = {}
     for name in (args.agent or ["ppo:results/policies/ball-backup-s0/policy.pt"]) + ["random"]:
         # each agent observes as it was trained (the same starts and throws whatever it observes)
-        env = make_env("ball", num_worlds=w, seed=args.seed, **EPISODE, **observed_as(name))
+        env = make_env(args.scene, num_worlds=w, seed=args.seed, **EPISODE, **observed_as(name))
         ends = first_throw_ends(env.scene.moving)
         runs[name] = through_first_throw(env, make_policy(name, env, seed=args.seed + 1), ends)
-    env = make_env("ball", num_worlds=w, seed=args.seed, **EPISODE)
+    env = make_env(args.scene, num_worlds=w, seed=args.seed, **EPISODE)
     ends = first_throw_ends(env.scene.moving)
     big = twins(env, k, args.seed)
     rng = np.random.default_rng(args.seed + 2)
@@ -94,11 +96,11 @@ def main():
     fixed = wp.array(actions.reshape(w * k, -1).astype(np.float32), device=big.device)
     free = through_first_throw(big, lambda obs: fixed, np.repeat(ends, k)).reshape(w, k)
     # the twins are exact copies: the zero action in the original worlds gives what their first twins got
-    alone = make_env("ball", num_worlds=w, seed=args.seed, **EPISODE)
+    alone = make_env(args.scene, num_worlds=w, seed=args.seed, **EPISODE)
     zero = wp.zeros((w, alone.num_actions), dtype=wp.float32, device=alone.device)
     assert (through_first_throw(alone, lambda obs: zero, ends) == free[:, 0]).all(), "twins differ from originals"
     flight = env.scene.moving.flight.numpy()
-    report(f"ball, {w} backup-task episodes (seed {args.seed}), the first throw (planned flight median "
+    report(f"{args.scene}, {w} backup-task episodes (seed {args.seed}), the first throw (planned flight median "
            f"{np.median(flight):.2f} s, missed {np.median(ends - flight):.1f} s after its planned hit)")
     for name, ok in runs.items():
         report(f"  {name}: {ok.mean():.3f} of the worlds get through it without a collision")

@@ -28,11 +28,14 @@ def ball_position(start: wp.vec3, velocity: wp.vec3, t: float):
 
 @wp.kernel
 def _ball_throw_kernel(seed: int, counter: wp.array(dtype=wp.int32), need: wp.array(dtype=wp.int32),
-                       targets: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.vec3),
+                       targets: wp.array(dtype=wp.vec3), band: int, band_low: float, band_high: float,
+                       start: wp.array(dtype=wp.vec3),
                        velocity: wp.array(dtype=wp.vec3), aim: wp.array(dtype=wp.vec3),
                        flight: wp.array(dtype=wp.float32), time: wp.array(dtype=wp.float32)):
-    """A new throw for every world with need[w] = 1: a start on the sphere, a target from the pool, and the
-    low-arc launch velocity of speed BALL_SPEED that hits it (redrawn until one exists)."""
+    """A new throw for every world with need[w] = 1: a start on the sphere (anywhere above THROW_MIN_HEIGHT, or
+    with `band` in the band of heights [band_low, band_high] about the sphere's centre, uniform on its area), a
+    target from the pool, and the low-arc launch velocity of speed BALL_SPEED that hits it (redrawn until one
+    exists)."""
     w = wp.tid()
     if need[w] == 0:
         return
@@ -41,8 +44,14 @@ def _ball_throw_kernel(seed: int, counter: wp.array(dtype=wp.int32), need: wp.ar
     centre = THROW_SPHERE_CENTRE
     v = float(BALL_SPEED)
     for attempt in range(64):
-        direction = wp.normalize(wp.vec3(wp.randn(state), wp.randn(state), wp.randn(state)))
-        s = centre + direction * THROW_SPHERE_RADIUS
+        if band != 0:  # uniform in height is uniform on a sphere's area (Archimedes)
+            height = band_low + (band_high - band_low) * wp.randf(state)
+            phi = 2.0 * wp.pi * wp.randf(state)
+            r = wp.sqrt(THROW_SPHERE_RADIUS * THROW_SPHERE_RADIUS - height * height)
+            s = centre + wp.vec3(r * wp.cos(phi), r * wp.sin(phi), height)
+        else:
+            direction = wp.normalize(wp.vec3(wp.randn(state), wp.randn(state), wp.randn(state)))
+            s = centre + direction * THROW_SPHERE_RADIUS
         if s[2] < THROW_MIN_HEIGHT:
             continue
         target = targets[wp.randi(state, 0, targets.shape[0])]
@@ -155,8 +164,10 @@ class Ball(MovingObstacles):
         self._throw()
 
     def _throw(self):
+        band = self.scene.spec.throw_heights
         wp.launch(_ball_throw_kernel, dim=self.num_worlds,
-                  inputs=[self.scene.seed, self._counter, self.need, self._target_points()],
+                  inputs=[self.scene.seed, self._counter, self.need, self._target_points(), int(band is not None),
+                          *(band or (0.0, 0.0))],
                   outputs=[self.start, self.velocity, self.aim, self.flight, self.time], device=self.device)
 
     def reseed(self, offset: int):
