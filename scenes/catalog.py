@@ -107,11 +107,13 @@ def scene_spec(name: str) -> SceneSpec:
         static=tuple(_obstacle(o, obstacles[o]) for o in s.get("static", [])),
         static_links=tuple(s["static_links"]) if "static_links" in s else None, moving=moving,
         human=None if human is None else Placement(tuple(human["position"]), float(human.get("yaw", 0.0))),
-        thesis=dict(s.get("thesis", {})), checks=checks, target_box=_target_box(name, s.get("target_box")),
-        throw_heights=_throw_heights(name, s.get("throw_heights"), moving))
+        thesis=dict(s.get("thesis", {})), checks=checks,
+        target_box=parse_target_box(name, s.get("target_box")),
+        throw_heights=parse_throw_heights(name, s.get("throw_heights"), moving))
 
 
-def _throw_heights(scene: str, value, moving: str | None) -> tuple[float, float] | None:
+def parse_throw_heights(scene: str, value, moving: str | None) -> tuple[float, float] | None:
+    """A ball scene's scenes.toml `throw_heights` as (low, high), checked (ValueError naming the scene)."""
     if value is None:
         return None
     if moving != "ball":
@@ -126,7 +128,18 @@ def _throw_heights(scene: str, value, moving: str | None) -> tuple[float, float]
     return low, high
 
 
-def _target_box(scene: str, value) -> tuple[tuple[float, float], ...] | None:
+def in_box(points: np.ndarray, box) -> np.ndarray:
+    """Which of `points` (..., 3) lie in `box` ((x_min, x_max), (y_min, y_max), (z_min, z_max)), bounds included;
+    all of them where box is None (a scene without a target box). A point that is not a number lies in no box."""
+    points = np.asarray(points, np.float64)
+    if box is None:
+        return np.ones(points.shape[:-1], bool)
+    lo, hi = np.array(box, np.float64).T
+    return ((points >= lo) & (points <= hi)).all(axis=-1)
+
+
+def parse_target_box(scene: str, value) -> tuple[tuple[float, float], ...] | None:
+    """A scene's scenes.toml `target_box` as three (min, max) pairs, checked (ValueError naming the scene)."""
     if value is None:
         return None
     try:

@@ -24,10 +24,18 @@ IIWA_BOXES = {"one_iiwa": [[-0.6, 0.6], [-0.8, 0.8], [0.1, 1.0]], "two_iiwas": [
               "three_iiwas": [[-0.4, 0.4], [-0.4, 0.4], [0.1, 1.0]]}
 
 
-def in_box(points: np.ndarray, facing: int) -> np.ndarray:
-    """(..., 3) points inside BOX, with x mirrored for facing = -1."""
-    p = points * np.array([facing, 1.0, 1.0])
-    return ((p >= BOX[:, 0]) & (p <= BOX[:, 1])).all(axis=-1)
+def facing_box(facing: int) -> np.ndarray:
+    """BOX for a robot facing +x (facing = 1) or, mirrored in x, -x (facing = -1)."""
+    box = BOX.copy()
+    if facing < 0:
+        box[0] = -box[0][::-1]
+    return box
+
+
+def in_reference_box(points: np.ndarray, facing: int) -> np.ndarray:
+    from scenes.catalog import in_box
+
+    return in_box(points, facing_box(facing))
 
 
 def evaluate(policy: str, targets: str, episodes: int, facing: int | None):
@@ -41,10 +49,7 @@ def evaluate(policy: str, targets: str, episodes: int, facing: int | None):
 
     env = make_env("armar6", task="reach", targets=targets, shield="braking", num_worlds=episodes, seed=0)
     if facing is not None:
-        box = BOX.copy()
-        if facing < 0:
-            box[0] = -box[0][::-1]
-        env.scene.spec = dataclasses.replace(env.scene.spec, target_box=tuple(map(tuple, box)))
+        env.scene.spec = dataclasses.replace(env.scene.spec, target_box=tuple(map(tuple, facing_box(facing))))
         env.reset()  # the first targets from the box too
     act = make_policy(f"ppo:{policy}", env, seed=0)
     first = FirstEpisodes(episodes, episodes)
@@ -69,25 +74,25 @@ def main():
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
     report = Report("target_region_probe.py")
     import scenes
+    from scenes.catalog import in_box
 
     scene = scenes.make("armar6", num_worlds=1, fidelity="kinematic", seed=0)
     tips = scene.tip_positions(scene.sample_poses(count=4000, seed=3)).numpy()[:, 0]  # (N, arms, 3)
     report("ARMAR-6, 4000 targets as the scene draws them (tips of random collision-free poses), per arm:")
     for facing in (1, -1):
         report(f"  in the reference's box, robot facing {'+x' if facing > 0 else '-x'}: "
-               f"{', '.join(f'{x:.3f}' for x in in_box(tips, facing).mean(axis=0))}")
+               f"{', '.join(f'{x:.3f}' for x in in_reference_box(tips, facing).mean(axis=0))}")
     step = np.linalg.norm(tips[1:] - tips[:-1], axis=-1).mean(axis=0)
     report(f"  mean distance between successive targets of an arm: {', '.join(f'{x:.2f} m' for x in step)}")
     for facing in (1, -1):
-        inside = [tips[in_box(tips[:, a], facing), a] for a in range(tips.shape[1])]
+        inside = [tips[in_reference_box(tips[:, a], facing), a] for a in range(tips.shape[1])]
         report(f"  ... of those in the box (facing {'+x' if facing > 0 else '-x'}): "
                f"{', '.join(f'{np.linalg.norm(p[1:] - p[:-1], axis=-1).mean():.2f} m' for p in inside)}")
     for name, box in IIWA_BOXES.items():  # the reference's iiwa boxes (the table top at z = 0 there as here)
         iiwa = scenes.make(name, num_worlds=1, fidelity="kinematic", seed=0)
         at = iiwa.tip_positions(iiwa.sample_poses(count=3000, seed=3)).numpy()[:, 0]
-        lo, hi = np.array(box).T
         report(f"{name}, 3000 targets as the scene draws them: in the reference's box {box}: "
-               f"{', '.join(f'{x:.3f}' for x in ((at >= lo) & (at <= hi)).all(axis=-1).mean(axis=0))} per arm")
+               f"{', '.join(f'{x:.3f}' for x in in_box(at, box).mean(axis=0))} per arm")
     for targets in args.targets:
         policy = f"results/policies/armar6-{targets}-braking-s0/policy.pt"
         report(f"{policy}, braking shield, {args.episodes} episodes of 8 s (seed 0):")

@@ -36,12 +36,12 @@ def test_plain_throws_start_anywhere_above_the_table_top():
 
 
 def test_a_malformed_band_is_refused():
-    from scenes.catalog import _throw_heights
+    from scenes.catalog import parse_throw_heights
 
-    assert _throw_heights("s", None, "ball") is None
-    assert _throw_heights("s", [-0.5, 0.5], "ball") == (-0.5, 0.5)
+    assert parse_throw_heights("s", None, "ball") is None
+    assert parse_throw_heights("s", [-0.5, 0.5], "ball") == (-0.5, 0.5)
     with pytest.raises(ValueError, match="throw_heights is for ball scenes"):
-        _throw_heights("s", [-0.5, 0.5], "space")
+        parse_throw_heights("s", [-0.5, 0.5], "space")
     for bad in ([0.5, -0.5], [-3.0, 0.0], [0.0], "band", [0.0, float("nan")]):
         with pytest.raises(ValueError, match="throw_heights must be"):
-            _throw_heights("s", bad, "ball")
+            parse_throw_heights("s", bad, "ball")

@@ -76,11 +76,20 @@ def test_a_box_no_pose_reaches_is_a_clear_error():
 
 
 def test_a_malformed_target_box_is_refused():
-    from scenes.catalog import _target_box
+    from scenes.catalog import parse_target_box
 
-    assert _target_box("s", None) is None
-    assert _target_box("s", [[0, 1], [0, 1], [0, 1]]) == ((0.0, 1.0), (0.0, 1.0), (0.0, 1.0))
+    assert parse_target_box("s", None) is None
+    assert parse_target_box("s", [[0, 1], [0, 1], [0, 1]]) == ((0.0, 1.0), (0.0, 1.0), (0.0, 1.0))
     for bad in ([[0, 1], [0, 1]], [[1, 0], [0, 1], [0, 1]], [[0, float("nan")], [0, 1], [0, 1]], "box",
                 [[0], [1], [2]]):
         with pytest.raises(ValueError, match="target_box"):
-            _target_box("s", bad)
+            parse_target_box("s", bad)
+
+
+def test_in_box_includes_its_bounds_and_no_point_that_is_not_a_number():
+    from scenes.catalog import in_box
+
+    box = ((0.0, 1.0), (-1.0, 1.0), (0.0, 2.0))
+    points = np.array([[0.0, -1.0, 2.0], [0.5, 0.0, 1.0], [1.0001, 0.0, 1.0], [np.nan, 0.0, 1.0], [0.5, 0.0, -0.1]])
+    assert in_box(points, box).tolist() == [True, True, False, False, False]
+    assert in_box(points.reshape(5, 1, 3), None).shape == (5, 1) and in_box(points, None).all()

@@ -46,6 +46,7 @@ from benchmark.envs.forecast import make_forecast
 from benchmark.envs.relative import BLOCK as RELATIVE_BLOCK, RelativeObservation
 from benchmark.envs.state import EnvState
 from scenes.arrays import as_warp
+from scenes.catalog import in_box
 from scenes.scene import POSE_MARGIN_MOVING, SAFETY_DISTANCE, Scene, make as make_scene
 from shields.base import ShieldResult
 from shields.kinematic import KinematicShield  # the mapping every environment applies (contribution A)
@@ -529,22 +530,24 @@ class BatchedEnv:
         rejection sampling, results/diagnostics/armar6_target_region.txt)."""
         scene = self.scene
         pose = scene.sample_poses(worlds=worlds, seed=int(self.rng.integers(2**31))).numpy()
-        tips = scene.tip_positions(wp.array(pose, dtype=wp.float32, device=self.device)).numpy()[:, 0]
+        tips = self._tips_of(pose)
         box = scene.spec.target_box
         if box is None:
             return pose, tips
-        lo, hi = np.array(box, np.float64).T
         todo, arms = worlds, chosen
         for _ in range(self.TARGET_BOX_ROUNDS):
-            inside = ((tips[todo, arms] >= lo) & (tips[todo, arms] <= hi)).all(axis=-1)
+            inside = in_box(tips[todo, arms], box)
             todo, arms = todo[~inside], arms[~inside]
             if not todo.size:
                 return pose, tips
-            again = scene.sample_poses(worlds=todo, seed=int(self.rng.integers(2**31))).numpy()
-            pose[todo] = again[todo]
-            tips[todo] = scene.tip_positions(wp.array(again, dtype=wp.float32, device=self.device)).numpy()[todo, 0]
+            pose[todo] = scene.sample_poses(worlds=todo, seed=int(self.rng.integers(2**31))).numpy()[todo]
+            tips[todo] = self._tips_of(pose[todo])  # only the rows drawn again
         raise RuntimeError(f"scene {scene.name!r}: no collision-free pose puts a tip in its target_box {box} after "
                            f"{self.TARGET_BOX_ROUNDS} draws (worlds {todo[:5].tolist()})")
+
+    def _tips_of(self, poses: np.ndarray) -> np.ndarray:
+        """The tips (N, T, 3) of poses (N, J) given on the host."""
+        return self.scene.tip_positions(wp.array(poses, dtype=wp.float32, device=self.device)).numpy()[:, 0]
 
     def _new_targets(self, worlds: np.ndarray, k: int, tips_now: np.ndarray):
         """Target k of the given worlds: the tip of a random collision-free pose. `tips_now` (W, T, 3): where the

@@ -19,6 +19,8 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from scenes.catalog import in_box
+
 wp.set_module_options({"enable_backward": False})
 
 BANK_FACTOR = 2  # bank poses per world: ~14 k targets and starts are drawn per iteration of 24 steps at 4096 worlds
@@ -104,8 +106,7 @@ def books_kernel(seed: int, mode: int, num_targets: int, dt: float, reward: wp.a
             if reached[w, k] != 0:
                 reached_count[w, reached_by[w, k]] = reached_count[w, reached_by[w, k]] + 1
                 rng = _new_target(w, k, mode, rng, next_arm, bank_tips, target_index, target_count, tips_now, target,
-                                  target_arm, d_prev, d_init,
-                            nearest)
+                                  target_arm, d_prev, d_init, nearest)
     reset[w] = 0
     if terminated[w] == 0 and truncated[w] == 0:
         return
@@ -137,8 +138,7 @@ def books_kernel(seed: int, mode: int, num_targets: int, dt: float, reward: wp.a
     next_arm[w] = 0
     for k in range(num_targets):
         rng = _new_target(w, k, mode, rng, next_arm, bank_tips, target_index, target_count, tips_now, target,
-                                  target_arm, d_prev, d_init,
-                          nearest)
+                          target_arm, d_prev, d_init, nearest)
 
 
 class DeviceBooks:
@@ -185,14 +185,10 @@ class DeviceBooks:
         self.bank_tips = wp.clone(tips.reshape((kept.shape[0], env.num_arms)))
         # per arm, the bank poses whose tip may be a target: all, or those inside the scene's target box
         n = kept.shape[0]
-        inside = np.ones((env.num_arms, n), bool)
-        if scene.spec.target_box is not None:
-            lo, hi = np.array(scene.spec.target_box, np.float64).T
-            at = self.bank_tips.numpy().reshape(n, env.num_arms, 3).transpose(1, 0, 2)
-            inside = ((at >= lo) & (at <= hi)).all(axis=-1)
-            if not inside.any(axis=1).all():
-                raise RuntimeError(f"{scene.name}: no pose of the bank of {n} puts the tip of arm "
-                                   f"{int(np.argmin(inside.any(axis=1)))} in the target box {scene.spec.target_box}")
+        inside = in_box(self.bank_tips.numpy().reshape(n, env.num_arms, 3), scene.spec.target_box).T  # (arms, N)
+        if not inside.any(axis=1).all():
+            raise RuntimeError(f"{scene.name}: no pose of the bank of {n} puts the tip of arm "
+                               f"{int(np.argmin(inside.any(axis=1)))} in the target box {scene.spec.target_box}")
         index = np.zeros((env.num_arms, n), np.int32)
         for arm in range(env.num_arms):
             rows = np.nonzero(inside[arm])[0]
