@@ -390,6 +390,7 @@ def _tracking_text(ours: dict) -> str:
 
 def _ablation_markdown(table: str, results: list[dict]) -> str:
     third, column = THIRD_COLUMN[table]
+    tracking = table == "4.4"  # its rows on actual values: how far the actual robot strayed from its setpoints
     what = {"4.4": "ARMAR-6 with simultaneous targets, with and without the braking shield in training and "
                    "evaluation",
             "4.5": "torque limits reduced by 40 %; the agents of Table 4.3 (trained with the collision check only) "
@@ -404,10 +405,10 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
              f"`shieldbench thesis --table {table}`. An agent marked \"shaped (bonus / action / braking)\" trained on "
              "eq. 4.10 plus the reach shaping of the thesis' own agents (`results/diagnostics/reach_shaping.md`).",
              "",
-             *([_TRACKING_NOTE, ""] if table == "4.4" else []),
+             *([_TRACKING_NOTE, ""] if tracking else []),
              f"| configuration | target points/s: thesis / ours | episodes with collision: thesis / ours | {third}: "
-             "thesis / ours | " + ("largest tracking deviation (ours) | " if table == "4.4" else "") + "agent (ours) |",
-             "| --- | --- | --- | --- | --- |" + (" --- |" if table == "4.4" else "")]
+             "thesis / ours | " + ("largest tracking deviation (ours) | " if tracking else "") + "agent (ours) |",
+             "| --- | --- | --- | --- | --- |" + (" --- |" if tracking else "")]
     pct = lambda x: "-" if x is None else f"{x:.1f} %"  # noqa: E731
     rate = lambda x: "-" if x is None else f"{x:.2f}"  # noqa: E731
     for e in results:
@@ -416,7 +417,7 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
             missing = f"{row.needs} (`results/policies/{row.agent}/`)" if row.needs else \
                 f"no policy in results/policies/{row.agent}/"
             lines.append(f"| {row.label} | {rate(row.thesis_targets)} / - | {pct(row.thesis_collisions_pct)} / - | "
-                         f"{pct(row.thesis_third_pct)} / - | " + ("- | " if table == "4.4" else "") +
+                         f"{pct(row.thesis_third_pct)} / - | " + ("- | " if tracking else "") +
                          f"not trained yet: {missing} |")
             continue
         mine = ours[column]
@@ -427,7 +428,7 @@ def _ablation_markdown(table: str, results: list[dict]) -> str:
         lines.append(f"| {row.label} | {rate(row.thesis_targets)} / {ours['targets_per_second']:.2f} | "
                      f"{pct(row.thesis_collisions_pct)} / {100 * ours['collision_any']:.1f} % | "
                      f"{pct(row.thesis_third_pct)} / {mine} | " +
-                     (f"{_tracking_text(ours)} | " if table == "4.4" else "") + f"{agent} |")
+                     (f"{_tracking_text(ours)} | " if tracking else "") + f"{agent} |")
     return "\n".join(lines) + "\n"
 
 

@@ -117,8 +117,7 @@ class FirstEpisodes:
         self.wanted, self.worlds = int(episodes), int(worlds)
         self.quota = -(-self.wanted // self.worlds)
         self._count = np.zeros(self.worlds, np.int64)  # episodes kept so far, per world
-        # per step with kept episodes: their worlds, each one's count before it, the step's Episodes, their rows
-        self._kept: list[tuple[np.ndarray, np.ndarray, Episodes, np.ndarray]] = []
+        self._kept: list[tuple[int, Episodes, int]] = []  # (world, the step's Episodes, row), in the order they ended
 
     @property
     def done(self) -> bool:
@@ -138,13 +137,11 @@ class FirstEpisodes:
         if np.unique(world).size != world.size:
             raise ValueError("FirstEpisodes.add: a world ended two episodes in one step")
         keep = np.nonzero(self._count[world] < self.quota)[0]
-        if keep.size:
-            self._kept.append((world[keep], self._count[world[keep]].copy(), ended, keep))
-            self._count[world[keep]] += 1
+        self._kept += [(int(world[i]), ended, int(i)) for i in keep]
+        self._count[world[keep]] += 1
 
     def episodes(self) -> list[Episode]:
-        """The kept episodes in world order (each world's in the order they ended), the first `episodes` of them."""
-        rows = [(int(w), int(n), batch, int(i)) for worlds, counts, batch, index in self._kept
-                for w, n, i in zip(worlds, counts, index)]
-        rows.sort(key=lambda r: (r[0], r[1]))
-        return [batch[i] for _, _, batch, i in rows[: self.wanted]]
+        """The kept episodes in world order (each world's in the order they ended: the sort is stable), the first
+        `episodes` of them."""
+        rows = sorted(self._kept, key=lambda r: r[0])
+        return [batch[i] for _, batch, i in rows[: self.wanted]]
