@@ -37,6 +37,7 @@ def main():
     from benchmark.agents import make_policy
     from benchmark.options import parse_options
     from benchmark.envs import make_env
+    from benchmark.envs.episodes import FirstEpisodes
 
     try:
         options = parse_options(args.shield_option, "--shield-option")
@@ -48,21 +49,16 @@ def main():
     env = make_env(cfg.env.replace(seed=0))
     policy = make_policy(cfg.policy, env, seed=0)
     obs = env.reset()
-    first = np.zeros(args.worlds, bool)
-    deviation, saturation, targets, adjusted, collided = [], [], [], [], []
-    while not first.all():
+    first = FirstEpisodes(args.worlds, args.worlds)  # each world's first episode, as every evaluation counts
+    while not first.done:
         obs, _, _, _, info = env.step(policy(obs))
-        ended = info["episodes"]
-        for i in range(len(ended)):
-            if first[ended.world[i]]:
-                continue
-            first[ended.world[i]] = True
-            deviation.append(ended.tracking_deviation[i])
-            saturation.append(ended.torque_saturation_rate[i])
-            targets.append(ended.targets_per_second[i])
-            adjusted.append(ended.adjustment_rate[i])
-            if ended.collided[i].any():
-                collided.append(ended[i])
+        first.add(info["episodes"])
+    episodes = first.episodes()
+    deviation = [e.tracking_deviation for e in episodes]
+    saturation = [e.torque_saturation_rate for e in episodes]
+    targets = [e.targets_per_second for e in episodes]
+    adjusted = [e.adjustment_rate for e in episodes]
+    collided = [e for e in episodes if any(e.collision.values())]
     deviation = np.asarray(deviation)
     report(f"{args.policy}, braking shield {options or 'defaults'}, {args.worlds} episodes of 8 s (seed 0)")
     report(f"  target points/s {np.mean(targets):.3f}, adjustment rate {100 * np.mean(adjusted):.1f} %, decision "

@@ -185,10 +185,12 @@ class DeviceBooks:
         self.bank_tips = wp.clone(tips.reshape((kept.shape[0], env.num_arms)))
         # per arm, the bank poses whose tip may be a target: all, or those inside the scene's target box
         n = kept.shape[0]
-        inside = in_box(self.bank_tips.numpy().reshape(n, env.num_arms, 3), scene.spec.target_box).T  # (arms, N)
+        box = scene.spec.target_box  # without one, the tips stay on the device: every bank pose may be a target
+        inside = np.ones((env.num_arms, n), bool) if box is None else \
+            in_box(self.bank_tips.numpy().reshape(n, env.num_arms, 3), box).T  # (arms, N)
         if not inside.any(axis=1).all():
             raise RuntimeError(f"{scene.name}: no pose of the bank of {n} puts the tip of arm "
-                               f"{int(np.argmin(inside.any(axis=1)))} in the target box {scene.spec.target_box}")
+                               f"{int(np.argmin(inside.any(axis=1)))} in the target box {box}")
         index = np.zeros((env.num_arms, n), np.int32)
         for arm in range(env.num_arms):
             rows = np.nonzero(inside[arm])[0]
